@@ -1,0 +1,63 @@
+cmake_minimum_required(VERSION 3.22)
+project(insitu VERSION 0.1.0 LANGUAGES CXX C)
+
+# Layering, enforced by the targets (a link that is not declared does not compile):
+#   insitu_schemas <- insitu_kernels <- insitu_stages <- insitu_pipeline <- bin/insitu
+# insitu_sim (pipeline/sim) holds the true world: scene geometry, the ray-cast scanner, the
+# arm's clearance to the real obstacles. Only insitu_pipeline links it; the planners in
+# insitu_stages never can, so they cannot see the ground truth.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  # Tests run OctoMap, PCL and the kernels at full size: a debug build is ~12x slower.
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(BUILD_TESTING "Build the tests" ON)
+option(INSITU_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/" ON)
+set(INSITU_SANITIZER "" CACHE STRING "Sanitizers to build with: address, undefined, thread, or address,undefined")
+option(INSITU_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(TBB REQUIRED)            # only as libstdc++'s std::execution backend
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(PNG REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(fcl REQUIRED)
+find_package(Threads REQUIRED)
+
+add_library(insitu_options INTERFACE)
+target_compile_options(insitu_options INTERFACE
+  -Wall -Wextra -Wpedantic -Wno-unused-parameter
+  $<$<BOOL:${INSITU_WARNINGS_AS_ERRORS}>:-Werror>)
+if(INSITU_SANITIZER)
+  target_compile_options(insitu_options INTERFACE -fsanitize=${INSITU_SANITIZER} -fno-omit-frame-pointer)
+  target_link_options(insitu_options INTERFACE -fsanitize=${INSITU_SANITIZER})
+endif()
+# libstdc++ runs std::execution::par on oneTBB when <tbb/tbb.h> exists; without TBB linked it
+# fails to link, without the header it silently runs serially. Our code never includes TBB.
+target_link_libraries(insitu_options INTERFACE TBB::tbb Threads::Threads)
+
+include(cmake/InsituTargets.cmake)
+set(INSITU_DATASETS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/datasets)
+
+add_subdirectory(schemas)
+add_subdirectory(kernels)
+add_subdirectory(stages)
+add_subdirectory(pipeline)
+
+if(BUILD_TESTING)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(INSITU_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

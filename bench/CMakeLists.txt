@@ -1,0 +1,8 @@
+# One Google Benchmark program per *_bench.cpp; each compares a kernel with its peer in one run.
+file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
+foreach(source ${bench_sources})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE insitu_pipeline benchmark::benchmark)
+  target_compile_definitions(${name} PRIVATE INSITU_DATASETS_DIR="${INSITU_DATASETS_DIR}")
+endforeach()

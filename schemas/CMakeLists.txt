@@ -1,0 +1,14 @@
+insitu_add_library(insitu_schemas ${CMAKE_CURRENT_SOURCE_DIR}
+  PUBLIC_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE_DEPS PNG::PNG)
+# The JSON Schema files are compiled in, so validation never depends on the install location.
+file(GLOB schema_files CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.schema.json)
+set(embedded ${CMAKE_CURRENT_BINARY_DIR}/generated/schemas/embedded_schemas.h)
+add_custom_command(OUTPUT ${embedded}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${embedded} "-DFILES=${schema_files}"
+          -P ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
+  DEPENDS ${schema_files} ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
+  COMMENT "Embedding JSON Schema files")
+add_custom_target(insitu_embedded_schemas DEPENDS ${embedded})
+add_dependencies(insitu_schemas insitu_embedded_schemas)
+target_include_directories(insitu_schemas PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)

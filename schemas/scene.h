@@ -1,0 +1,56 @@
+#pragma once
+/// @file
+/// The scene file of contract §2, loaded and validated into config structs.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "schemas/pose.h"
+#include "schemas/robot_config.h"
+#include "schemas/scanner_config.h"
+
+namespace insitu {
+
+/// One primitive or mesh, posed in the world (X_WO: its own frame O in the world W).
+struct Shape {
+  enum class Kind { kBox, kCylinder, kSphere, kMesh };
+  Kind kind = Kind::kBox;
+  Pose X_WO = Pose::Identity();
+  Eigen::Vector3d box_size_m = Eigen::Vector3d::Zero();  ///< kBox: full extents, centred on O
+  double radius_m = 0.0;                                  ///< kCylinder, kSphere
+  double height_m = 0.0;                                  ///< kCylinder: along O's z, centred
+  std::filesystem::path mesh_file;  ///< kMesh: resolved against the scene file's folder
+  double mesh_scale = 1.0;          ///< kMesh: applied to the vertices before X_WO
+  std::string json_path;            ///< where it was declared, e.g. "/objects/2", for messages
+};
+
+struct WorkspaceConfig {
+  Aabb box;                    ///< the region the map covers, world frame
+  double resolution_m = 0.02;  ///< voxel edge
+};
+
+struct Scene {
+  std::filesystem::path file;  ///< the scene file it was loaded from
+  std::string name;
+  RobotConfig robot;
+  ScannerConfig scanner;
+  WorkspaceConfig workspace;
+  Aabb object_bbox;
+  std::vector<Shape> objects;    ///< ground truth of the object (simulator and scoring only)
+  std::vector<Shape> obstacles;  ///< the rest of the true environment
+};
+
+/// Loads and validates a scene file: JSON syntax, the JSON Schema schemas/scene.schema.json
+/// (unknown keys, types, ranges), then semantic checks (object_bbox inside the workspace,
+/// min < max, mesh files exist, a preset name or a complete DH table). Mesh files are only
+/// checked for existence here; the simulator reads them.
+/// @throws InputError naming the file and the JSON path of the first problem.
+Scene load_scene(const std::filesystem::path& file);
+
+/// Same, from a JSON text; `file` is used in messages and to resolve mesh paths.
+Scene parse_scene(const std::string& json_text, const std::filesystem::path& file);
+
+}  // namespace insitu

@@ -1,0 +1,1 @@
+insitu_add_library(insitu_stages ${CMAKE_CURRENT_SOURCE_DIR} PUBLIC_DEPS insitu_kernels)
