@@ -31,6 +31,20 @@ find_package(PNG REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(fcl REQUIRED)
 find_package(Threads REQUIRED)
+find_package(octomap REQUIRED)
+find_package(Ceres REQUIRED)
+find_package(CGAL REQUIRED)           # header-only; stages/mesh_reconstruction.cpp alone includes it
+# PCL is a peer for tests and benchmarks only (normals, ICP); insitu itself does not use it.
+if(BUILD_TESTING OR INSITU_BUILD_BENCHMARKS)
+  find_package(PCL REQUIRED COMPONENTS common kdtree search features registration)
+  add_library(insitu_pcl_peer INTERFACE)
+  target_include_directories(insitu_pcl_peer SYSTEM INTERFACE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(insitu_pcl_peer INTERFACE ${PCL_LIBRARIES})
+  target_compile_definitions(insitu_pcl_peer INTERFACE ${PCL_DEFINITIONS})
+  add_library(insitu_octomap_peer INTERFACE)
+  target_include_directories(insitu_octomap_peer SYSTEM INTERFACE ${OCTOMAP_INCLUDE_DIRS})
+  target_link_libraries(insitu_octomap_peer INTERFACE ${OCTOMAP_LIBRARIES})
+endif()
 
 add_library(insitu_options INTERFACE)
 target_compile_options(insitu_options INTERFACE

@@ -8,7 +8,8 @@ add_custom_command(OUTPUT ${embedded}
   COMMAND ${CMAKE_COMMAND} -DOUT=${embedded} "-DFILES=${schema_files}"
           -P ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
   DEPENDS ${schema_files} ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
-  COMMENT "Embedding JSON Schema files")
+  COMMENT "Embedding JSON Schema files"
+  VERBATIM)  # FILES is a ;-list: unquoted, the shell would split the command at each ';'
 add_custom_target(insitu_embedded_schemas DEPENDS ${embedded})
 add_dependencies(insitu_schemas insitu_embedded_schemas)
 target_include_directories(insitu_schemas PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -37,7 +37,7 @@ struct RobotConfig {
   double joint_noise_rad = deg_to_rad(0.05);  ///< sigma of the reported-joint-angle noise
 };
 
-/// The public Universal Robots DH parameters and joint limits (+-360 deg on every joint),
+/// The public Universal Robots DH parameters and joint limits (+-360 deg, the elbow +-180 deg),
 /// with capsule radii that cover the links, and a home configuration that looks forward and
 /// down. Returns false for an unknown name.
 bool robot_preset(const std::string& name, RobotConfig* out);

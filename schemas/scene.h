@@ -22,7 +22,8 @@ struct Shape {
   Eigen::Vector3d box_size_m = Eigen::Vector3d::Zero();  ///< kBox: full extents, centred on O
   double radius_m = 0.0;                                  ///< kCylinder, kSphere
   double height_m = 0.0;                                  ///< kCylinder: along O's z, centred
-  std::filesystem::path mesh_file;  ///< kMesh: resolved against the scene file's folder
+  std::filesystem::path mesh_file;  ///< kMesh: resolved against the scene file's folder, made
+                                    ///< absolute and lexically normal; it existed at loading
   double mesh_scale = 1.0;          ///< kMesh: applied to the vertices before X_WO
   std::string json_path;            ///< where it was declared, e.g. "/objects/2", for messages
 };
@@ -47,7 +48,18 @@ struct Scene {
 /// (unknown keys, types, ranges), then semantic checks (object_bbox inside the workspace,
 /// min < max, mesh files exist, a preset name or a complete DH table). Mesh files are only
 /// checked for existence here; the simulator reads them.
-/// @throws InputError naming the file and the JSON path of the first problem.
+/// Degrees become radians; absent keys take the defaults of contract §2 (the struct defaults);
+/// a preset's home is replaced by "home_deg" if given, an explicit DH table's home is all zeros.
+/// @throws InputError naming the file and the JSON path of the first problem (messages of
+///         validate_json() and parse_json_text(), and the semantic ones, e.g.
+///           /workspace: min must be less than max on every axis, but on y min is 2 and max 1.5
+///           /object_bbox: lies outside the workspace (object_bbox [..] .. [..], workspace ...)
+///           /scanner/min_range_m: must be less than max_range_m (3 m), got 4
+///           /robot/joint_limits_deg/2: lo must be less than hi, got [90, -90]
+///           /robot/home_deg/2: 190 deg is outside joint 3's limits [-180, 180] deg
+///           /objects/0/mesh/file: mesh file not found, tried "/abs/path/meshes/nope.ply"
+///           /objects/0/mesh/file: unsupported mesh format ".xyz" (expected .ply, .obj, .stl or .off)
+///         and, for an unreadable file, "FILE: cannot open the scene file: no such file").
 Scene load_scene(const std::filesystem::path& file);
 
 /// Same, from a JSON text; `file` is used in messages and to resolve mesh paths.

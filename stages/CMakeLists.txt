@@ -1,1 +1,4 @@
-insitu_add_library(insitu_stages ${CMAKE_CURRENT_SOURCE_DIR} PUBLIC_DEPS insitu_kernels)
+insitu_add_library(insitu_stages ${CMAKE_CURRENT_SOURCE_DIR}
+  PUBLIC_DEPS insitu_kernels
+  PRIVATE_DEPS Ceres::ceres ${OCTOMAP_LIBRARIES} CGAL::CGAL)
+target_include_directories(insitu_stages SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})

@@ -6,7 +6,8 @@ function(insitu_add_test source)
   string(REPLACE "/" "_" name ${rel})
   string(REPLACE ".cpp" "" name ${name})
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE insitu_pipeline GTest::gtest GTest::gtest_main ${ARGN})
+  target_link_libraries(${name} PRIVATE insitu_pipeline GTest::gtest GTest::gmock GTest::gtest_main
+    insitu_octomap_peer insitu_pcl_peer ${ARGN})
   target_compile_definitions(${name} PRIVATE
     INSITU_DATASETS_DIR="${INSITU_DATASETS_DIR}"
     INSITU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,1 +1,87 @@
-int main() { return 0; }
+// insitu: the command-line front end. It parses options and calls the pipeline; the exit status
+// is 0 on success (whatever the termination reason), 2 for bad input, 1 for an internal failure.
+
+#include <cstdio>
+#include <exception>
+#include <iostream>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+
+#include "pipeline/scan_run.h"
+#include "pipeline/scheduler.h"
+#include "schemas/error.h"
+
+namespace {
+
+constexpr int kExitInternal = 1;
+constexpr int kExitBadInput = 2;
+
+int default_threads() {
+  const unsigned n = std::thread::hardware_concurrency();
+  return n == 0 ? 1 : static_cast<int>(n);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "insitu: autonomous in-situ 3-D object modelling with a six-joint eye-in-hand arm "
+      "(Torabi & Gupta, IJRR 2012)."};
+  app.require_subcommand(1);
+
+  insitu::ScanOptions scan;
+  scan.threads = default_threads();
+  CLI::App* scan_cmd = app.add_subcommand(
+      "scan", "Run the autonomous modelling loop on the simulated arm and scanner of a scene.");
+  scan_cmd->add_option("scene", scan.scene_file, "Scene file (JSON, contract section 2)")
+      ->required();
+  scan_cmd->add_option("--out", scan.out_dir, "Output folder")->required();
+  scan_cmd->add_option("--planner", scan.planner, "View planner")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"torabi"}));
+  scan_cmd->add_option("--max-scans", scan.max_scans, "Stop after this many scans")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  scan_cmd->add_option("--seed", scan.seed, "Seed of every random choice and of the simulator")
+      ->capture_default_str();
+  scan_cmd->add_option("--threads", scan.threads, "Worker threads (results do not depend on it)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 256));
+  scan_cmd->add_flag("--quiet", scan.quiet, "No progress output");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);  // prints help or the error
+    return code == 0 ? 0 : kExitBadInput;
+  }
+
+  try {
+    if (scan_cmd->parsed()) {
+      const insitu::RunReport report = insitu::run_scan(scan);
+      if (!scan.quiet)
+        std::cerr << "insitu scan: " << report.scans.size() << " scan(s), termination "
+                  << insitu::to_string(report.termination) << "; wrote " << scan.out_dir.string()
+                  << "\n";
+    }
+    return 0;
+  } catch (const insitu::InputError& e) {
+    std::cerr << "insitu: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const insitu::StageError& e) {
+    // A stage's own exception travels nested; bad input found inside a stage is still exit 2.
+    try {
+      e.rethrow_nested();
+    } catch (const insitu::InputError& inner) {
+      std::cerr << "insitu: error: " << inner.what() << "\n";
+      return kExitBadInput;
+    } catch (...) {
+    }
+    std::cerr << "insitu: internal error: " << e.what() << "\n";
+    return kExitInternal;
+  } catch (const std::exception& e) {
+    std::cerr << "insitu: internal error: " << e.what() << "\n";
+    return kExitInternal;
+  }
+}

@@ -1,0 +1,65 @@
+#include "pipeline/report.h"
+
+#include "schemas/atomic_file.h"
+
+namespace insitu {
+
+const char* to_string(ScanKind kind) {
+  switch (kind) {
+    case ScanKind::kInitial: return "initial";
+    case ScanKind::kModeling: return "modeling";
+    case ScanKind::kExploration: return "exploration";
+  }
+  return "?";
+}
+
+const char* to_string(Termination termination) {
+  switch (termination) {
+    case Termination::kComplete: return "complete";
+    case Termination::kNoProgress: return "no_progress";
+    case Termination::kMaxScans: return "max_scans";
+  }
+  return "?";
+}
+
+nlohmann::ordered_json to_json(const RunReport& report) {
+  using json = nlohmann::ordered_json;
+  json scans = json::array();
+  double total_path_rad = 0.0;
+  for (const ScanRecord& s : report.scans) {
+    json joint_deg = json::array();
+    for (double q : s.joint_rad) joint_deg.push_back(rad_to_deg(q));
+    const Eigen::Vector3d t = s.X_WS.translation();
+    const auto q = quat_wxyz(s.X_WS);
+    json record = {{"index", s.index},
+                   {"kind", to_string(s.kind)},
+                   {"joint_deg", joint_deg},
+                   {"scanner_pose", {{"xyz", {t.x(), t.y(), t.z()}}, {"quat_wxyz", q}}},
+                   {"path_length_rad", s.path_length_rad},
+                   {"targets", s.targets},
+                   {"model_points", s.model_points},
+                   {"stage_ms", s.stage_ms}};
+    if (s.coverage) record["coverage"] = *s.coverage;
+    scans.push_back(std::move(record));
+    total_path_rad += s.path_length_rad;
+  }
+  return {{"scene", report.scene},
+          {"planner", report.planner},
+          {"seed", report.seed},
+          {"termination", to_string(report.termination)},
+          {"termination_detail", report.termination_detail},
+          {"scans", scans},
+          {"safety",
+           {{"collisions", report.safety.collisions},
+            {"min_clearance_m", report.safety.min_clearance_m}}},
+          {"totals",
+           {{"scans", report.scans.size()},
+            {"wall_s", report.wall_s},
+            {"path_length_rad", total_path_rad}}}};
+}
+
+void write_report(const std::filesystem::path& file, const RunReport& report) {
+  write_file_atomically(file, to_json(report).dump(2) + "\n");
+}
+
+}  // namespace insitu

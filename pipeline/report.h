@@ -1,0 +1,59 @@
+#pragma once
+/// @file
+/// report.json (contract §4): what a run did, scan by scan.
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "schemas/pose.h"
+#include "schemas/robot_config.h"
+
+namespace insitu {
+
+enum class ScanKind { kInitial, kModeling, kExploration };
+enum class Termination { kComplete, kNoProgress, kMaxScans };
+
+const char* to_string(ScanKind kind);
+const char* to_string(Termination termination);
+
+struct ScanRecord {
+  int index = 0;
+  ScanKind kind = ScanKind::kInitial;
+  JointVector joint_rad{};             ///< as reported by the robot
+  Pose X_WS = Pose::Identity();        ///< scanner pose as reported by the robot
+  double path_length_rad = 0.0;        ///< joint-space length of the path to this view
+  int targets = 0;                     ///< target patches after this scan
+  int model_points = 0;                ///< object model size after this scan
+  std::optional<double> coverage;      ///< where the scene has ground truth
+  std::map<std::string, double> stage_ms;  ///< contract §4 stage names
+};
+
+/// Measured against the true scene along every executed path.
+struct SafetyReport {
+  int collisions = 0;               ///< interpolated configurations in contact
+  double min_clearance_m = 0.0;     ///< smallest distance from the arm to the true scene
+};
+
+struct RunReport {
+  std::string scene;
+  std::string planner;
+  std::uint64_t seed = 0;
+  Termination termination = Termination::kNoProgress;
+  std::string termination_detail;   ///< a sentence saying why the run ended
+  std::vector<ScanRecord> scans;
+  SafetyReport safety;
+  double wall_s = 0.0;
+};
+
+nlohmann::ordered_json to_json(const RunReport& report);
+
+/// Writes report.json atomically (schemas/atomic_file.h).
+void write_report(const std::filesystem::path& file, const RunReport& report);
+
+}  // namespace insitu

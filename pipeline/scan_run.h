@@ -1,0 +1,27 @@
+#pragma once
+/// @file
+/// `insitu scan`: the autonomous loop on the simulated arm and scanner.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "pipeline/report.h"
+
+namespace insitu {
+
+struct ScanOptions {
+  std::filesystem::path scene_file;
+  std::filesystem::path out_dir;
+  std::string planner = "torabi";
+  int max_scans = 30;
+  std::uint64_t seed = 1;
+  int threads = 2;
+  bool quiet = false;
+};
+
+/// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.
+/// @throws InputError for a bad scene or option (exit 2); anything else is internal (exit 1).
+RunReport run_scan(const ScanOptions& options);
+
+}  // namespace insitu

@@ -1,0 +1,74 @@
+#pragma once
+/// @file
+/// SimExecutor: the built-in Executor — a simulated UR arm moving in the true scene and a
+/// simulated range scanner on its wrist.
+
+#include <cstdint>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "pipeline/sim/clearance.h"
+#include "pipeline/sim/sim_scanner.h"
+#include "pipeline/sim/world.h"
+#include "schemas/scene.h"
+#include "stages/executor.h"
+
+namespace insitu {
+
+struct SimExecutorConfig {
+  /// Executed paths are checked against the true scene at configurations no farther apart
+  /// than this on any joint (contract §4: at most 1 degree).
+  double check_step_rad = deg_to_rad(1.0);
+};
+
+/// Safety along everything the simulated arm executed, against the true scene.
+struct SimSafety {
+  int collisions = 0;       ///< checked configurations in contact (the arm stops at the first)
+  double min_clearance_m = std::numeric_limits<double>::infinity();
+  int checked_configurations = 0;
+};
+
+/// The arm's true configuration is exact; what it reports is not: each time the arm comes to
+/// rest, the reported joint angles are the true ones plus N(0, joint_noise) per joint, drawn once
+/// for that rest (an encoder/calibration error that does not change while the arm stands still).
+/// Scans are cast from the TRUE scanner pose; the Scan carries the REPORTED pose.
+///
+/// A motion is a protective stop at the first interpolated configuration that touches the true
+/// scene, or a rejection when a commanded configuration is outside the joint limits (the arm
+/// does not move). The random stream is seeded from `seed` alone, and scans use
+/// (seed, scan index), so a run is reproducible whatever the thread count.
+class SimExecutor final : public Executor {
+ public:
+  /// Starts at the scene's home configuration. @throws InputError (scene file,
+  /// "/robot/home_deg") if home is outside the joint limits or collides with the true scene.
+  SimExecutor(const Scene& scene, std::uint64_t seed, SimExecutorConfig config = {});
+
+  JointVector reported_configuration() override { return reported_rad_; }
+  MotionResult move(const std::vector<JointVector>& path_rad) override;
+  Scan scan(int index) override;
+
+  const SimSafety& safety() const { return safety_; }
+  const JointVector& true_configuration() const { return true_rad_; }
+  const World& world() const { return world_; }
+  const TrueClearance& clearance() const { return clearance_; }
+  /// The scanner pose in the world at joint angles q (no noise).
+  Pose scanner_pose(const JointVector& q_rad) const;
+
+ private:
+  void come_to_rest();
+  bool check(const JointVector& q_rad);
+
+  Scene scene_;
+  SimExecutorConfig config_;
+  std::uint64_t seed_;
+  World world_;
+  SimScanner scanner_;
+  TrueClearance clearance_;
+  std::mt19937_64 rng_;
+  JointVector true_rad_{};
+  JointVector reported_rad_{};
+  SimSafety safety_;
+};
+
+}  // namespace insitu

@@ -1,0 +1,175 @@
+// The command line end to end: exit statuses, messages naming the file and the field, the files
+// a scan writes, nothing written on failure, and the same scans at any thread count.
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <regex>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "schemas/dataset.h"
+
+namespace insitu {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int status = -1;
+  std::string output;  // stdout and stderr together
+};
+
+Outcome run(const std::string& args) {
+  const std::string command = std::string(INSITU_BINARY) + " " + args + " 2>&1";
+  Outcome outcome;
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(command.c_str(), "r"), pclose);
+  std::array<char, 4096> buffer{};
+  while (std::fgets(buffer.data(), buffer.size(), pipe.get())) outcome.output += buffer.data();
+  const int raw = pclose(pipe.release());
+  outcome.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return outcome;
+}
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("insitu_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // The bundled chair scene with one change, written into the test's folder (mesh paths in the
+  // chair scene are none, so it can move).
+  fs::path chair_with(const std::function<void(nlohmann::json&)>& edit) {
+    std::ifstream in(fs::path(INSITU_DATASETS_DIR) / "scenes/chair.json");
+    nlohmann::json scene = nlohmann::json::parse(in);
+    edit(scene);
+    const fs::path file = dir_ / "scene.json";
+    std::ofstream(file) << scene.dump(2);
+    return file;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(CliTest, HelpListsTheCommands) {
+  const Outcome help = run("--help");
+  EXPECT_EQ(help.status, 0);
+  EXPECT_NE(help.output.find("scan"), std::string::npos);
+  const Outcome scan_help = run("scan --help");
+  EXPECT_EQ(scan_help.status, 0);
+  for (const char* option : {"--out", "--seed", "--threads", "--max-scans", "--planner"})
+    EXPECT_NE(scan_help.output.find(option), std::string::npos) << option;
+}
+
+TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
+  const fs::path out = dir_ / "run";
+  const Outcome r = run("scan " + std::string(INSITU_DATASETS_DIR) +
+                        "/scenes/chair.json --quiet --seed 3 --out " + out.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  ASSERT_TRUE(fs::exists(out / "dataset/scans/0000.png"));
+  const Dataset dataset = read_dataset(out / "dataset");
+  ASSERT_EQ(dataset.scans.size(), 1u);
+  const Scan scan = read_scan(dataset, 0);
+  int hits = 0;
+  for (float range : scan.image.range_m) hits += RangeImage::is_hit(range);
+  // The home view is aimed at the chair: a good part of the image sees something.
+  EXPECT_GT(hits, static_cast<int>(scan.image.size() / 10));
+
+  const nlohmann::json report = nlohmann::json::parse(read_file(out / "report.json"));
+  EXPECT_EQ(report["scene"], "chair");
+  EXPECT_EQ(report["seed"], 3);
+  EXPECT_EQ(report["planner"], "torabi");
+  ASSERT_EQ(report["scans"].size(), 1u);
+  EXPECT_EQ(report["scans"][0]["kind"], "initial");
+  EXPECT_EQ(report["scans"][0]["joint_deg"].size(), 6u);
+  EXPECT_EQ(report["scans"][0]["scanner_pose"]["quat_wxyz"].size(), 4u);
+  EXPECT_TRUE(report["scans"][0]["stage_ms"].contains("scan"));
+  EXPECT_EQ(report["safety"]["collisions"], 0);
+  EXPECT_GT(report["safety"]["min_clearance_m"].get<double>(), 0.0);
+  EXPECT_EQ(report["totals"]["scans"], 1);
+  // The dataset's pose is the report's pose.
+  const auto& xyz = report["scans"][0]["scanner_pose"]["xyz"];
+  EXPECT_NEAR(xyz[0].get<double>(), dataset.scans[0].X_WS.translation().x(), 1e-12);
+}
+
+TEST_F(CliTest, SameScansAtAnyThreadCount) {
+  const std::string scene = std::string(INSITU_DATASETS_DIR) + "/scenes/table.json";
+  ASSERT_EQ(run("scan " + scene + " --quiet --threads 1 --out " + (dir_ / "t1").string()).status, 0);
+  ASSERT_EQ(run("scan " + scene + " --quiet --threads 2 --out " + (dir_ / "t2").string()).status, 0);
+  EXPECT_EQ(read_file(dir_ / "t1/dataset/scans/0000.png"), read_file(dir_ / "t2/dataset/scans/0000.png"));
+  EXPECT_EQ(read_file(dir_ / "t1/dataset/dataset.json"), read_file(dir_ / "t2/dataset/dataset.json"));
+  // A different seed changes the noise.
+  ASSERT_EQ(run("scan " + scene + " --quiet --seed 9 --out " + (dir_ / "s9").string()).status, 0);
+  EXPECT_NE(read_file(dir_ / "t1/dataset/scans/0000.png"), read_file(dir_ / "s9/dataset/scans/0000.png"));
+}
+
+struct BadScene {
+  const char* name;
+  std::function<void(nlohmann::json&)> edit;
+  const char* message;  // regex the error must match (after the file name)
+};
+
+TEST_F(CliTest, BadScenesExitTwoNamingFileAndFieldAndWriteNothing) {
+  const std::vector<BadScene> cases = {
+      {"misspelt key", [](nlohmann::json& s) { s["scanner"]["fov_degs"] = 45; },
+       "/scanner/fov_degs: unknown key"},
+      {"wrong type", [](nlohmann::json& s) { s["workspace"]["resolution_m"] = "fine"; },
+       "/workspace/resolution_m: expected number"},
+      {"missing mesh",
+       [](nlohmann::json& s) { s["objects"].push_back({{"mesh", {{"file", "nope/missing.ply"}}}}); },
+       "/objects/8/mesh/file: mesh file not found, tried .*nope/missing.ply"},
+      {"box outside workspace",
+       [](nlohmann::json& s) { s["object_bbox"]["max"] = {3.0, 0.2, 0.9}; },
+       "/object_bbox: lies outside the workspace"},
+      {"home in collision",
+       [](nlohmann::json& s) {
+         s["obstacles"].push_back({{"sphere", {{"radius", 0.3}}}, {"pose", {{"xyz", {0.35, -0.15, 1.0}}}}});
+       },
+       "/robot/home_deg: the arm at its home configuration collides with /obstacles/4"},
+  };
+  for (const BadScene& c : cases) {
+    SCOPED_TRACE(c.name);
+    const fs::path scene = chair_with(c.edit);
+    const fs::path out = dir_ / "out";
+    const Outcome r = run("scan " + scene.string() + " --out " + out.string());
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(std::regex_search(r.output, std::regex(std::regex_replace(
+                                                scene.string(), std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)") +
+                                            ": " + c.message)))
+        << r.output;
+    EXPECT_FALSE(fs::exists(out / "report.json"));
+    EXPECT_FALSE(fs::exists(out / "dataset"));
+  }
+}
+
+TEST_F(CliTest, MissingSceneFileAndBadOptionsExitTwo) {
+  const Outcome missing = run("scan " + (dir_ / "absent.json").string() + " --out " + (dir_ / "o").string());
+  EXPECT_EQ(missing.status, 2);
+  EXPECT_NE(missing.output.find("absent.json"), std::string::npos) << missing.output;
+  const std::string scene = std::string(INSITU_DATASETS_DIR) + "/scenes/chair.json";
+  EXPECT_EQ(run("scan " + scene + " --out " + (dir_ / "o").string() + " --threads 0").status, 2);
+  EXPECT_EQ(run("scan " + scene + " --out " + (dir_ / "o").string() + " --planner nope").status, 2);
+  EXPECT_EQ(run("scan " + scene).status, 2);  // --out is required
+  EXPECT_EQ(run("frobnicate").status, 2);
+}
+
+}  // namespace
+}  // namespace insitu

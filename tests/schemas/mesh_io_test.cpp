@@ -1,0 +1,397 @@
+// Mesh reading and writing. Every file here is written by the test itself, byte by byte, from a
+// cube (or tetrahedron) defined below; the loaded geometry is compared with that definition
+// and with the solid's volume (divergence theorem), not with the reader's own output.
+
+#include "schemas/mesh_io.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "schemas/error.h"
+
+namespace insitu {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The unit cube [-0.5, 0.5]^3: corner i = (x, y, z) with x = i & 1, y = (i >> 1) & 1,
+// z = (i >> 2) & 1, minus 0.5. Faces counter-clockwise seen from outside.
+std::array<double, 3> cube_corner(int i) { return {(i & 1) - 0.5, ((i >> 1) & 1) - 0.5, ((i >> 2) & 1) - 0.5}; }
+const std::vector<std::array<int, 4>> kCubeQuads = {
+    {0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+
+// A tetrahedron with corners o, x, y, z (side 1 along the axes): volume 1/6.
+const std::vector<std::array<double, 3>> kTetraVertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+const std::vector<std::array<int, 3>> kTetraFaces = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+
+using Tri = std::array<std::array<double, 3>, 3>;
+
+// A triangle rotated so that its smallest corner comes first (orientation kept), so that two
+// meshes with the same triangles compare equal whatever their vertex numbering.
+Tri canonical(Tri t) {
+  const auto first = std::min_element(t.begin(), t.end()) - t.begin();
+  std::rotate(t.begin(), t.begin() + first, t.end());
+  return t;
+}
+
+std::vector<Tri> triangles_of(const TriangleMesh& mesh) {
+  std::vector<Tri> out;
+  for (int t = 0; t < mesh.num_triangles(); ++t) {
+    Tri tri;
+    for (int c = 0; c < 3; ++c) {
+      const int v = mesh.triangles(c, t);
+      EXPECT_GE(v, 0);
+      EXPECT_LT(v, mesh.num_vertices());
+      for (int k = 0; k < 3; ++k) tri[c][k] = mesh.vertices(k, v);
+    }
+    out.push_back(canonical(tri));
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// The cube's quads fanned as (a b c), (a c d) - the splitting every reader must produce.
+std::vector<Tri> expected_cube_triangles(double scale = 1.0) {
+  std::vector<Tri> out;
+  for (const auto& q : kCubeQuads) {
+    for (const auto& tri : {std::array<int, 3>{q[0], q[1], q[2]}, std::array<int, 3>{q[0], q[2], q[3]}}) {
+      Tri t;
+      for (int c = 0; c < 3; ++c) {
+        const auto p = cube_corner(tri[c]);
+        for (int k = 0; k < 3; ++k) t[c][k] = static_cast<float>(p[k] * scale);
+      }
+      out.push_back(canonical(t));
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+double signed_volume(const TriangleMesh& mesh) {
+  double v = 0.0;
+  for (int t = 0; t < mesh.num_triangles(); ++t) {
+    const Eigen::Vector3d a = mesh.vertices.col(mesh.triangles(0, t)).cast<double>();
+    const Eigen::Vector3d b = mesh.vertices.col(mesh.triangles(1, t)).cast<double>();
+    const Eigen::Vector3d c = mesh.vertices.col(mesh.triangles(2, t)).cast<double>();
+    v += a.dot(b.cross(c)) / 6.0;
+  }
+  return v;
+}
+
+template <typename T>
+void put(std::string* out, T value, bool big_endian = false) {
+  std::array<char, sizeof(T)> b;
+  std::memcpy(b.data(), &value, sizeof(T));
+  if (big_endian != (std::endian::native == std::endian::big)) std::reverse(b.begin(), b.end());
+  out->append(b.data(), b.size());
+}
+
+// Runs `f`, which must throw InputError whose message matches `pattern`.
+void expect_input_error(const std::function<void()>& f, const std::string& pattern) {
+  try {
+    f();
+    ADD_FAILURE() << "no InputError thrown; expected one matching " << pattern;
+  } catch (const InputError& e) {
+    EXPECT_TRUE(std::regex_search(e.what(), std::regex(pattern)))
+        << "message \"" << e.what() << "\" does not match \"" << pattern << "\"";
+  }
+}
+
+class MeshIoTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("insitu_mesh_io_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  fs::path write(const std::string& name, const std::string& content) {
+    const fs::path p = dir_ / name;
+    std::ofstream out(p, std::ios::binary);
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    return p;
+  }
+
+  fs::path dir_;
+};
+
+std::string cube_ply_ascii() {
+  std::string s = "ply\r\nformat ascii 1.0\r\ncomment a cube\r\nelement vertex 8\r\n"
+                  "property float x\r\nproperty float y\r\nproperty float z\r\n"
+                  "element face 6\r\nproperty list uchar int vertex_indices\r\nend_header\r\n";
+  for (int i = 0; i < 8; ++i) {
+    const auto p = cube_corner(i);
+    s += std::to_string(p[0]) + " " + std::to_string(p[1]) + " " + std::to_string(p[2]) + "\r\n";
+  }
+  for (const auto& q : kCubeQuads) {
+    s += "4 " + std::to_string(q[0]) + " " + std::to_string(q[1]) + " " + std::to_string(q[2]) + " " +
+         std::to_string(q[3]) + "\r\n";
+  }
+  return s;
+}
+
+// Binary PLY of the cube; big-endian ones also carry properties and an element to be skipped.
+std::string cube_ply_binary(bool big_endian) {
+  std::string s = std::string("ply\nformat ") + (big_endian ? "binary_big_endian" : "binary_little_endian") +
+                  " 1.0\nobj_info test\nelement vertex 8\n";
+  if (big_endian) {
+    s += "property uchar red\nproperty double x\nproperty double y\nproperty double z\nproperty float confidence\n"
+         "element edge 2\nproperty int vertex1\nproperty int vertex2\n"
+         "element face 6\nproperty list uint int vertex_index\nproperty list uchar float texcoord\n"
+         "property short flags\nend_header\n";
+  } else {
+    s += "property float x\nproperty float y\nproperty float z\n"
+         "element face 6\nproperty list uchar uint vertex_indices\nend_header\n";
+  }
+  for (int i = 0; i < 8; ++i) {
+    const auto p = cube_corner(i);
+    if (big_endian) {
+      put<std::uint8_t>(&s, 200);
+      for (double c : p) put<double>(&s, c, true);
+      put<float>(&s, 0.5f, true);
+    } else {
+      for (double c : p) put<float>(&s, static_cast<float>(c));
+    }
+  }
+  if (big_endian) {
+    for (int e = 0; e < 2; ++e) { put<std::int32_t>(&s, e, true); put<std::int32_t>(&s, e + 1, true); }
+  }
+  for (const auto& q : kCubeQuads) {
+    if (big_endian) {
+      put<std::uint32_t>(&s, 4, true);
+      for (int v : q) put<std::int32_t>(&s, v, true);
+      put<std::uint8_t>(&s, 2);
+      put<float>(&s, 0.25f, true);
+      put<float>(&s, 0.75f, true);
+      put<std::int16_t>(&s, -7, true);
+    } else {
+      put<std::uint8_t>(&s, 4);
+      for (int v : q) put<std::uint32_t>(&s, static_cast<std::uint32_t>(v));
+    }
+  }
+  return s;
+}
+
+std::string cube_obj() {
+  // Absolute v/vt/vn references for some faces, relative (negative) ones for the rest.
+  std::string s = "# a cube\nmtllib cube.mtl\no cube\n";
+  for (int i = 0; i < 8; ++i) {
+    const auto p = cube_corner(i);
+    // Plain, homogeneous (w = 2: coordinates doubled) and coloured vertices.
+    const double w = i % 3 == 1 ? 2.0 : 1.0;
+    s += "v " + std::to_string(w * p[0]) + " " + std::to_string(w * p[1]) + " " + std::to_string(w * p[2]);
+    s += i % 3 == 1 ? " 2.0\n" : i % 3 == 2 ? " 0.5 0.25 1\n" : "\n";
+  }
+  s += "vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\ns off\nusemtl grey\n";
+  const std::array<std::string, 3> forms = {"%d/1/1", "%d//1", "%d/2"};
+  for (std::size_t f = 0; f < kCubeQuads.size(); ++f) {
+    s += "f";
+    for (int v : kCubeQuads[f]) {
+      const int index = f % 2 == 0 ? v + 1 : v - 8;  // 1-based, or relative to the 8 vertices
+      char buf[32];
+      std::snprintf(buf, sizeof buf, forms[f % 3].c_str(), index);
+      s += std::string(" ") + buf;
+    }
+    s += "  # face " + std::to_string(f) + "\n";
+  }
+  return s;
+}
+
+std::vector<std::array<int, 3>> cube_fanned_indices() {
+  std::vector<std::array<int, 3>> out;
+  for (const auto& q : kCubeQuads) {
+    out.push_back({q[0], q[1], q[2]});
+    out.push_back({q[0], q[2], q[3]});
+  }
+  return out;
+}
+
+std::string cube_stl_ascii() {
+  std::string s = "solid cube\n";
+  for (const auto& t : cube_fanned_indices()) {
+    s += "  facet normal 0 0 0\n    outer loop\n";
+    for (int v : t) {
+      const auto p = cube_corner(v);
+      s += "      vertex " + std::to_string(p[0]) + " " + std::to_string(p[1]) + " " + std::to_string(p[2]) + "\n";
+    }
+    s += "    endloop\n  endfacet\n";
+  }
+  return s + "endsolid cube\n";
+}
+
+std::string cube_stl_binary() {
+  std::string s = "solid but actually binary";  // a binary header may begin with "solid"
+  s.resize(80, ' ');
+  const auto tris = cube_fanned_indices();
+  put<std::uint32_t>(&s, static_cast<std::uint32_t>(tris.size()));
+  for (const auto& t : tris) {
+    for (int k = 0; k < 3; ++k) put<float>(&s, 0.0f);
+    for (int v : t) {
+      for (double c : cube_corner(v)) put<float>(&s, static_cast<float>(c));
+    }
+    put<std::uint16_t>(&s, 0);
+  }
+  return s;
+}
+
+std::string cube_off() {
+  std::string s = "OFF\n# a cube\n8 6 12\n\n";
+  for (int i = 0; i < 8; ++i) {
+    const auto p = cube_corner(i);
+    s += std::to_string(p[0]) + " " + std::to_string(p[1]) + " " + std::to_string(p[2]) + "  # corner\n";
+  }
+  for (const auto& q : kCubeQuads) {
+    s += "4 " + std::to_string(q[0]) + " " + std::to_string(q[1]) + " " + std::to_string(q[2]) + " " +
+         std::to_string(q[3]) + " 255 0 0\n";  // trailing colour
+  }
+  return s;
+}
+
+TEST_F(MeshIoTest, EveryFormatLoadsTheSameCube) {
+  const std::vector<std::pair<std::string, std::string>> files = {
+      {"cube_ascii.ply", cube_ply_ascii()},        {"cube_le.ply", cube_ply_binary(false)},
+      {"cube_be.PLY", cube_ply_binary(true)},      {"cube.obj", cube_obj()},
+      {"cube_ascii.stl", cube_stl_ascii()},        {"cube_binary.stl", cube_stl_binary()},
+      {"cube.off", cube_off()}};
+  const std::vector<Tri> expected = expected_cube_triangles();
+  for (const auto& [name, content] : files) {
+    SCOPED_TRACE(name);
+    const TriangleMesh mesh = load_mesh(write(name, content));
+    EXPECT_EQ(mesh.num_triangles(), 12);
+    EXPECT_EQ(mesh.num_vertices(), 8);  // STL corners are welded
+    EXPECT_EQ(triangles_of(mesh), expected);
+    EXPECT_NEAR(signed_volume(mesh), 1.0, 1e-6);
+  }
+}
+
+TEST_F(MeshIoTest, ScaleMultipliesVertices) {
+  const TriangleMesh mesh = load_mesh(write("cube.off", cube_off()), 0.25);
+  EXPECT_EQ(triangles_of(mesh), expected_cube_triangles(0.25));
+  EXPECT_NEAR(signed_volume(mesh), 0.25 * 0.25 * 0.25, 1e-9);
+}
+
+TEST_F(MeshIoTest, TetrahedronInPlyWithVertexIndexName) {
+  std::string s = "ply\nformat ascii 1.0\nelement vertex 4\nproperty double x\nproperty double y\n"
+                  "property double z\nproperty uchar alpha\nelement face 4\n"
+                  "property list int int vertex_index\nend_header\n";
+  for (const auto& v : kTetraVertices) s += std::to_string(v[0]) + " " + std::to_string(v[1]) + " " + std::to_string(v[2]) + " 9\n";
+  for (const auto& f : kTetraFaces) s += "3 " + std::to_string(f[0]) + " " + std::to_string(f[1]) + " " + std::to_string(f[2]) + "\n";
+  const TriangleMesh mesh = load_mesh(write("tetra.ply", s));
+  ASSERT_EQ(mesh.num_triangles(), 4);
+  for (int t = 0; t < 4; ++t) {
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(mesh.triangles(c, t), kTetraFaces[t][c]);
+  }
+  EXPECT_NEAR(signed_volume(mesh), 1.0 / 6.0, 1e-12);
+}
+
+TEST_F(MeshIoTest, WritePlyMeshRoundTrip) {
+  TriangleMesh mesh;
+  mesh.vertices.resize(3, 4);
+  mesh.triangles.resize(3, 4);
+  for (int i = 0; i < 4; ++i) {
+    for (int k = 0; k < 3; ++k) mesh.vertices(k, i) = static_cast<float>(kTetraVertices[i][k] * 1.3 + 0.1 * k);
+    for (int c = 0; c < 3; ++c) mesh.triangles(c, i) = kTetraFaces[i][c];
+  }
+  const fs::path p = dir_ / "out.ply";
+  write_ply_mesh(p, mesh);
+  const TriangleMesh back = load_mesh(p);
+  EXPECT_EQ(back.vertices, mesh.vertices);
+  EXPECT_EQ(back.triangles, mesh.triangles);
+  // Nothing but the file itself is left in the folder (the temporary was renamed).
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 1);
+}
+
+TEST_F(MeshIoTest, WritePlyPointsRoundTrip) {
+  PointSet points(5, /*with_normals=*/true, /*with_counts=*/true);
+  for (int i = 0; i < 5; ++i) {
+    points.mutable_xyz().col(i) = Eigen::Vector3f(0.1f * i, -0.2f * i, 3.0f + i);
+    points.mutable_normals().col(i) = Eigen::Vector3f(1, i, 0).normalized();
+    points.mutable_scan_count()[i] = static_cast<std::uint16_t>(100 * i);
+  }
+  const fs::path p = dir_ / "points.ply";
+  write_ply_points(p, points);
+  const PointSet back = load_ply_points(p);
+  ASSERT_EQ(back.size(), 5u);
+  ASSERT_TRUE(back.has_normals());
+  ASSERT_TRUE(back.has_counts());
+  EXPECT_EQ(back.xyz(), points.xyz());
+  EXPECT_EQ(back.normals(), points.normals());
+  EXPECT_EQ(back.scan_count(), points.scan_count());
+
+  PointSet bare(3);
+  bare.mutable_xyz().setConstant(2.5f);
+  write_ply_points(p, bare);  // replaces the previous file
+  const PointSet bare_back = load_ply_points(p);
+  EXPECT_FALSE(bare_back.has_normals());
+  EXPECT_FALSE(bare_back.has_counts());
+  EXPECT_EQ(bare_back.xyz(), bare.xyz());
+}
+
+TEST_F(MeshIoTest, MissingFileNamesTheFile) {
+  const fs::path p = dir_ / "nowhere.ply";
+  expect_input_error([&] { load_mesh(p); }, "nowhere\\.ply: .*not found");
+  expect_input_error([&] { load_ply_points(p); }, "nowhere\\.ply");
+}
+
+TEST_F(MeshIoTest, TruncatedBinaryPly) {
+  const std::string full = cube_ply_binary(false);
+  // Cut inside the face list, and inside the vertices.
+  const fs::path in_faces = write("cut_faces.ply", full.substr(0, full.size() - 5));
+  expect_input_error([&] { load_mesh(in_faces); }, "cut_faces\\.ply: element face: file ends in face 5 of 6");
+  const std::size_t header_size = full.find("end_header\n") + 11;
+  const fs::path in_vertices = write("cut_vertices.ply", full.substr(0, header_size + 12 * 3 + 4));
+  expect_input_error([&] { load_mesh(in_vertices); }, "cut_vertices\\.ply: element vertex: file ends in vertex 3 of 8");
+  const fs::path in_header = write("cut_header.ply", full.substr(0, 40));
+  expect_input_error([&] { load_mesh(in_header); }, "cut_header\\.ply: header: .*end_header");
+}
+
+TEST_F(MeshIoTest, BadIndex) {
+  std::string ply = cube_ply_ascii();
+  ply.replace(ply.rfind("4 1 3 7 5"), 9, "4 1 3 8 5");  // the last face (line 24) names vertex 8
+  expect_input_error([&] { load_mesh(write("bad.ply", ply)); }, "bad\\.ply: line 24: .*vertex index 8 out of range");
+
+  const std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n";
+  expect_input_error([&] { load_mesh(write("bad.obj", obj)); }, "bad\\.obj: line 5: vertex index 4 out of range");
+  const std::string obj_negative = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n";
+  expect_input_error([&] { load_mesh(write("neg.obj", obj_negative)); }, "neg\\.obj: line 4: vertex index -4");
+
+  const std::string off = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n";
+  expect_input_error([&] { load_mesh(write("bad.off", off)); }, "bad\\.off: line 6: vertex index -1 out of range");
+}
+
+TEST_F(MeshIoTest, OtherMalformedFiles) {
+  expect_input_error([&] { load_mesh(write("nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")); },
+                     "nan\\.obj: line 1: non-finite");
+  expect_input_error([&] { load_mesh(write("empty.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n")); },
+                     "empty\\.off: mesh has no triangles");
+  expect_input_error([&] { load_mesh(write("points.obj", "v 0 0 0\n")); }, "points\\.obj: mesh has no triangles");
+  const std::string stl = cube_stl_binary();
+  expect_input_error([&] { load_mesh(write("cut.stl", stl.substr(0, stl.size() - 10))); },
+                     "cut\\.stl: .*truncated");
+  expect_input_error([&] { load_mesh(write("short.off", "OFF\n8 6 0\n0 0 0\n")); },
+                     "short\\.off: vertices: file ends after 1 of 8 vertices");
+  expect_input_error([&] { load_mesh(write("cube.xyz", "1 2 3\n")); }, "cube\\.xyz: unknown mesh format");
+  expect_input_error([&] { load_mesh(write("word.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                                                      "property float y\nproperty float z\nend_header\n0 zero 0\n")); },
+                     "word\\.ply: line 8: 'zero' is not a number");
+}
+
+}  // namespace
+}  // namespace insitu
