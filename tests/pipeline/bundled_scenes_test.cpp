@@ -1,0 +1,97 @@
+// The bundled scenes do what datasets/README.md says: they load, the arm starts collision-free,
+// the home scan sees the object, the object box holds the object, and the arm can reach some but
+// not all of the viewpoints around the object.
+
+#include <cmath>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "kernels/ur_kinematics.h"
+#include "pipeline/sim/sim_executor.h"
+#include "schemas/scene.h"
+
+namespace insitu {
+namespace {
+
+class BundledScene : public ::testing::TestWithParam<std::string> {
+ protected:
+  Scene load() const {
+    return load_scene(std::string(INSITU_DATASETS_DIR) + "/scenes/" + GetParam() + ".json");
+  }
+};
+
+TEST_P(BundledScene, HomeIsFreeAndTheHomeScanSeesTheObject) {
+  const Scene scene = load();
+  SimExecutor executor(scene, /*seed=*/1);
+  EXPECT_GT(executor.safety().min_clearance_m, 0.0);
+  const Scan scan = executor.scan(0);
+
+  // Which pixels land on the object, by casting the true rays ourselves.
+  const Pose X_WS = executor.scanner_pose(executor.true_configuration());
+  int on_object = 0;
+  for (int row = 0; row < scan.image.height; row += 2) {
+    for (int col = 0; col < scan.image.width; col += 2) {
+      Hit hit;
+      if (executor.world().cast(X_WS.translation(), X_WS.linear() * pixel_ray_S(scene.scanner, row, col),
+                                scene.scanner.max_range_m, &hit) &&
+          hit.set == ShapeSet::kObject)
+        ++on_object;
+    }
+  }
+  const int sampled = (scan.image.width / 2) * (scan.image.height / 2);
+  EXPECT_GT(on_object, sampled / 50) << "the home view hardly sees the object";
+  EXPECT_LT(on_object, sampled) << "the home view sees nothing but the object";
+}
+
+TEST_P(BundledScene, ObjectBoxHoldsTheObject) {
+  const Scene scene = load();
+  SimExecutor executor(scene, 1);
+  const Aabb object = executor.world().bounds(ShapeSet::kObject);
+  // The box may leave out the object's bottom few millimetres where it rests on its support.
+  const double kSupportMarginM = 0.006;
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_LE(scene.object_bbox.min[a], object.min[a] + (a == 2 ? kSupportMarginM : 0.0)) << a;
+    EXPECT_GE(scene.object_bbox.max[a], object.max[a]) << a;
+  }
+  EXPECT_TRUE(scene.workspace.box.contains(scene.object_bbox));
+}
+
+// Viewpoints on a sphere around the object box, looking at its centre: the scanner poses of the
+// paper's viewpoint space (any roll). Some must have an IK solution, and some must not.
+TEST_P(BundledScene, SomeButNotAllViewpointsAreReachable) {
+  const Scene scene = load();
+  const Eigen::Vector3d centre = scene.object_bbox.center();
+  const double radius_m = 0.5 * scene.object_bbox.size().norm() + 0.25;
+  int reachable = 0, total = 0;
+  for (int i = 0; i < 16; ++i) {
+    for (int j = 1; j < 8; ++j) {
+      const double azimuth = 2 * kPi * i / 16, polar = kPi * j / 8;
+      const Eigen::Vector3d dir(std::sin(polar) * std::cos(azimuth), std::sin(polar) * std::sin(azimuth),
+                                std::cos(polar));
+      const Eigen::Vector3d p_W = centre + radius_m * dir;
+      const Eigen::Vector3d z_S = -dir;
+      bool any = false;
+      for (int roll = 0; roll < 8 && !any; ++roll) {
+        Eigen::Vector3d x_S = z_S.unitOrthogonal();
+        x_S = Eigen::AngleAxisd(2 * kPi * roll / 8, z_S) * x_S;
+        Pose X_WS = Pose::Identity();
+        X_WS.linear().col(0) = x_S;
+        X_WS.linear().col(1) = z_S.cross(x_S);
+        X_WS.linear().col(2) = z_S;
+        X_WS.translation() = p_W;
+        const Pose X_BF = scene.robot.X_WB.inverse() * X_WS * scene.scanner.X_FS.inverse();
+        any = static_cast<bool>(inverse_kinematics(scene.robot, X_BF));
+      }
+      reachable += any;
+      ++total;
+    }
+  }
+  EXPECT_GT(reachable, total / 10) << reachable << " of " << total;
+  EXPECT_LT(reachable, total) << reachable << " of " << total;
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, BundledScene, ::testing::Values("chair", "table", "mug"));
+
+}  // namespace
+}  // namespace insitu
