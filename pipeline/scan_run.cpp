@@ -6,6 +6,7 @@
 #include "pipeline/dag.h"
 #include "pipeline/scheduler.h"
 #include "pipeline/sim/sim_executor.h"
+#include "pipeline/trace.h"
 #include "schemas/error.h"
 #include "schemas/scene.h"
 #include "stages/executor_stages.h"
@@ -49,7 +50,9 @@ RunReport run_scan(const ScanOptions& options) {
   report.seed = options.seed;
 
   // The initial scan, at the home configuration (an empty path: the arm does not move).
+  TraceRecorder trace;
   const RunResult initial = scheduler.run(graph, buffers);
+  trace.add_run(initial, 0, "initial");
   const Scan& taken = buffers.get<Scan>("scan");
   ScanRecord record_entry;
   record_entry.index = taken.index;
@@ -68,6 +71,7 @@ RunReport run_scan(const ScanOptions& options) {
   report.safety.min_clearance_m = executor.safety().min_clearance_m;
   report.wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  trace.write(out_dir / "trace.json");
   write_report(out_dir / "report.json", report);
   return report;
 }

@@ -7,7 +7,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
+#include <set>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -105,6 +107,21 @@ TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
   EXPECT_EQ(report["safety"]["collisions"], 0);
   EXPECT_GT(report["safety"]["min_clearance_m"].get<double>(), 0.0);
   EXPECT_EQ(report["totals"]["scans"], 1);
+  // trace.json: one complete event per stage, each on its worker's track, in order there.
+  const nlohmann::json trace = nlohmann::json::parse(read_file(out / "trace.json"));
+  std::map<int, double> track_end_us;
+  std::set<std::string> names;
+  for (const auto& e : trace["traceEvents"]) {
+    if (e["ph"] != "X") continue;
+    names.insert(e["name"].get<std::string>());
+    const int tid = e["tid"].get<int>();
+    const double ts = e["ts"].get<double>(), dur = e["dur"].get<double>();
+    EXPECT_GE(dur, 0.0);
+    EXPECT_GE(ts + 1e-6, track_end_us[tid]) << "events on one track overlap";
+    track_end_us[tid] = ts + dur;
+    EXPECT_EQ(e["args"]["iteration"], 0);
+  }
+  EXPECT_TRUE(names.count("scan") && names.count("move")) << trace.dump();
   // The dataset's pose is the report's pose.
   const auto& xyz = report["scans"][0]["scanner_pose"]["xyz"];
   EXPECT_NEAR(xyz[0].get<double>(), dataset.scans[0].X_WS.translation().x(), 1e-12);
