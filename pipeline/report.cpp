@@ -40,6 +40,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
                    {"model_points", s.model_points},
                    {"stage_ms", s.stage_ms}};
     if (s.coverage) record["coverage"] = *s.coverage;
+    if (!s.registration.empty()) record["registration"] = s.registration;
     scans.push_back(std::move(record));
     total_path_rad += s.path_length_rad;
   }

@@ -31,6 +31,7 @@ struct ScanRecord {
   int targets = 0;                     ///< target patches after this scan
   int model_points = 0;                ///< object model size after this scan
   std::optional<double> coverage;      ///< where the scene has ground truth
+  std::string registration;            ///< RegisterStatus of the scan ("" where not registered)
   std::map<std::string, double> stage_ms;  ///< contract §4 stage names
 };
 

@@ -1,5 +1,7 @@
 #include "stages/map_update.h"
 
+#include "stages/register.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -27,17 +29,37 @@ bool MapUpdateConfig::is_valid(std::string* error) const {
 }
 
 MapUpdateStage::MapUpdateStage(const ScannerConfig& scanner, const RobotConfig& robot,
-                               MapUpdateConfig config, Parallelism parallelism)
-    : scanner_(scanner), robot_(robot), config_(config), parallelism_(parallelism) {
+                               MapUpdateConfig config, Parallelism parallelism,
+                               std::string registration_buffer)
+    : scanner_(scanner),
+      robot_(robot),
+      config_(config),
+      parallelism_(parallelism),
+      registration_buffer_(std::move(registration_buffer)) {
   std::string error;
   if (!config_.is_valid(&error)) throw std::invalid_argument("MapUpdateConfig: " + error);
 }
 
 void MapUpdateStage::run(BufferStore& buffers) {
   const Scan& scan = buffers.get<Scan>("scan");
-  std::array<Capsule, kNumArmCapsules> body_W;
-  arm_capsules(robot_, scanner_.X_FS, scan.joint_rad, body_W.data());
-  update(scan, body_W, buffers.get<VoxelGrid>("map"));
+  // The body is where the arm reports itself; the rays start from the registered pose when
+  // there is one.
+  std::array<Capsule, kNumArmCapsules> capsules_W;
+  std::span<const Capsule> body_W;
+  if (config_.filter_robot_body) {
+    arm_capsules(robot_, scanner_.X_FS, scan.joint_rad, capsules_W.data());
+    body_W = capsules_W;
+  }
+  if (registration_buffer_.empty()) {
+    update(scan, body_W, buffers.get<VoxelGrid>("map"));
+    return;
+  }
+  const Pose& X_WS = buffers.get<ScanRegistration>(registration_buffer_).X_WS;
+  registered_.index = scan.index;
+  registered_.joint_rad = scan.joint_rad;
+  registered_.X_WS = X_WS;
+  registered_.image = scan.image;  // the image buffer is reused from scan to scan
+  update(registered_, body_W, buffers.get<VoxelGrid>("map"));
 }
 
 void MapUpdateStage::prepare_directions(int width, int height) {

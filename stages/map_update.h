@@ -32,6 +32,9 @@ struct MapUpdateConfig {
   /// frees the voxels before it. Covers the 1 mm range noise, the joint noise of the report
   /// and the gap between the capsules and the body the scanner sees. Metres, >= 0.
   double body_margin_m = 0.02;
+  /// Whether there is a robot model to filter out at all: `process` re-plays a dataset, which
+  /// records joint angles but not the arm, so it maps every return.
+  bool filter_robot_body = true;
 
   /// True if every field is in range; otherwise false with a message naming the field.
   bool is_valid(std::string* error) const;
@@ -47,7 +50,9 @@ struct MapUpdateStats {
 
 /// @system
 /// name: map_update
-/// reads:  "scan" (Scan): the range image in S, its pose X_WS and the reported joint angles.
+/// reads:  "scan" (Scan): the range image in S, its pose X_WS and the reported joint angles;
+///         and, when a registration buffer is named, that ScanRegistration (stages/register.h),
+///         whose X_WS (the registered scanner pose) is used instead of the scan's reported one.
 /// writes: "map" (VoxelGrid): the workspace map, updated in place; the pipeline creates it
 ///         (VoxelGrid(workspace.box, workspace.resolution_m)) before the first run.
 /// @endsystem
@@ -65,10 +70,14 @@ class MapUpdateStage : public Stage {
   /// `scanner` gives the field of view, max_range_m and the mount X_FS; `robot` the arm whose
   /// body is filtered out. @throws std::invalid_argument if !config.is_valid().
   MapUpdateStage(const ScannerConfig& scanner, const RobotConfig& robot,
-                 MapUpdateConfig config = {}, Parallelism parallelism = {});
+                 MapUpdateConfig config = {}, Parallelism parallelism = {},
+                 std::string registration_buffer = "");
 
   std::string name() const override { return "map_update"; }
-  std::vector<std::string> reads() const override { return {"scan"}; }
+  std::vector<std::string> reads() const override {
+    if (registration_buffer_.empty()) return {"scan"};
+    return {"scan", registration_buffer_};
+  }
   std::vector<std::string> writes() const override { return {"map"}; }
   void run(BufferStore& buffers) override;
 
@@ -88,6 +97,8 @@ class MapUpdateStage : public Stage {
   MapUpdateConfig config_;
   Parallelism parallelism_;
   MapUpdateStats stats_;
+  std::string registration_buffer_;
+  Scan registered_;  // the scan at its registered pose (scratch)
   // Scratch reused from run to run: the separable pixel directions of contract §5 (per column
   // sin/cos alpha, per row sin/cos beta), the scan's rays (one per pixel) and per-task counts.
   int directions_width_ = -1;

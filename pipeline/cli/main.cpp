@@ -8,8 +8,12 @@
 
 #include <CLI/CLI.hpp>
 
+#include "pipeline/process_run.h"
 #include "pipeline/scan_run.h"
 #include "pipeline/scheduler.h"
+#include "pipeline/sim/evaluate.h"
+#include "schemas/mesh_io.h"
+#include "schemas/scene.h"
 #include "schemas/error.h"
 
 namespace {
@@ -50,6 +54,31 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 256));
   scan_cmd->add_flag("--quiet", scan.quiet, "No progress output");
 
+  insitu::ProcessOptions process;
+  process.threads = default_threads();
+  CLI::App* process_cmd = app.add_subcommand(
+      "process", "Rebuild the model, mesh and map from a recorded dataset (no simulator).");
+  process_cmd->add_option("dataset", process.dataset_dir, "Dataset folder (contract section 5)")
+      ->required();
+  process_cmd->add_option("--out", process.out_dir, "Output folder")->required();
+  process_cmd->add_option("--threads", process.threads, "Worker threads (results do not depend on it)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 256));
+  process_cmd->add_flag("--quiet", process.quiet, "No progress output");
+
+  std::filesystem::path evaluate_scene, evaluate_model;
+  double tolerance_m = 0.005;
+  CLI::App* evaluate_cmd = app.add_subcommand(
+      "evaluate", "Score a model against a scene's objects; prints one JSON object on stdout.");
+  evaluate_cmd->add_option("scene", evaluate_scene, "Scene file with the ground-truth objects")
+      ->required();
+  evaluate_cmd->add_option("model", evaluate_model, "Model point cloud (PLY, e.g. model.ply)")
+      ->required();
+  evaluate_cmd->add_option("--tolerance-m", tolerance_m,
+                           "A surface sample is covered if a model point lies this close")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -58,6 +87,18 @@ int main(int argc, char** argv) {
   }
 
   try {
+    if (evaluate_cmd->parsed()) {
+      const insitu::Scene scene = insitu::load_scene(evaluate_scene);
+      const insitu::PointSet model = insitu::load_ply_points(evaluate_model);
+      const insitu::Evaluation evaluation = insitu::evaluate_model(scene, model, tolerance_m);
+      std::cout << insitu::to_json(evaluation).dump(2) << "\n";
+    }
+    if (process_cmd->parsed()) {
+      const insitu::RunReport report = insitu::run_process(process);
+      if (!process.quiet)
+        std::cerr << "insitu process: " << report.scans.size() << " scan(s); wrote "
+                  << process.out_dir.string() << "\n";
+    }
     if (scan_cmd->parsed()) {
       const insitu::RunReport report = insitu::run_scan(scan);
       if (!scan.quiet)

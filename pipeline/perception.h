@@ -1,0 +1,72 @@
+#pragma once
+/// @file
+/// Perception: what every scan goes through, in `scan` and in `process` alike, so a dataset
+/// recorded by `scan` and re-played by `process` gives the same model.
+///
+/// Per scan, two DAG runs (the second needs the registered pose, and registration needs the
+/// model as it was before this scan):
+///   1. ingest -> register                         (inputs: scan, model)
+///   2. map_update, integrate -> targets           (inputs: scan, registration)
+/// and, when asked, mesh (input: model).
+
+#include <memory>
+#include <vector>
+
+#include "kernels/parallel.h"
+#include "pipeline/dag.h"
+#include "pipeline/scheduler.h"
+#include "schemas/point_set.h"
+#include "schemas/scan.h"
+#include "schemas/scene.h"
+#include "schemas/target_set.h"
+#include "schemas/voxel_grid.h"
+#include "stages/ingest.h"
+#include "stages/integrate.h"
+#include "stages/map_update.h"
+#include "stages/mesh_reconstruction.h"
+#include "stages/register.h"
+#include "stages/stage.h"
+#include "stages/targets.h"
+
+namespace insitu {
+
+/// What the perception of one scan did.
+struct PerceptionStep {
+  RegisterResult registration;
+  std::vector<RunResult> runs;  ///< the DAG runs, for stage_ms and the trace
+};
+
+class Perception {
+ public:
+  /// `robot`, when given, keeps the arm's own body out of the map (a recorded dataset has no
+  /// robot model: then every return is mapped).
+  Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
+             const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism);
+
+  /// Registers `scan` to the model, then updates the map, the model and the targets.
+  PerceptionStep add(const Scan& scan);
+  /// Meshes the current model (the "mesh" stage).
+  RunResult mesh();
+
+  const PointSet& model() const { return buffers_.get<PointSet>("model"); }
+  const VoxelGrid& map() const { return buffers_.get<VoxelGrid>("map"); }
+  const TargetSet& targets() const { return buffers_.get<TargetSet>("targets"); }
+  const MeshResult& mesh_result() const { return buffers_.get<MeshResult>("mesh"); }
+  /// The scanner pose registration settled on for the last scan.
+  const Pose& registered_X_WS() const { return buffers_.get<ScanRegistration>("registration").X_WS; }
+
+ private:
+  IngestStage ingest_;
+  RegisterStage register_;
+  MapUpdateStage map_update_;
+  IntegrateStage integrate_;
+  TargetStage targets_;
+  MeshStage mesh_;
+  BufferStore buffers_;
+  std::unique_ptr<StageGraph> register_graph_;
+  std::unique_ptr<StageGraph> update_graph_;
+  std::unique_ptr<StageGraph> mesh_graph_;
+  Scheduler scheduler_;
+};
+
+}  // namespace insitu

@@ -1,0 +1,71 @@
+#include "pipeline/process_run.h"
+
+#include <chrono>
+#include <iostream>
+#include <system_error>
+
+#include "pipeline/perception.h"
+#include "pipeline/trace.h"
+#include "schemas/dataset.h"
+#include "schemas/error.h"
+#include "schemas/mesh_io.h"
+
+namespace insitu {
+
+RunReport run_process(const ProcessOptions& options) {
+  const auto started = std::chrono::steady_clock::now();
+  const Dataset dataset = read_dataset(options.dataset_dir);
+  std::vector<Scan> scans;
+  scans.reserve(dataset.scans.size());
+  for (std::size_t i = 0; i < dataset.scans.size(); ++i) scans.push_back(read_scan(dataset, i));
+
+  std::error_code ec;
+  std::filesystem::create_directories(options.out_dir, ec);
+  if (ec || !std::filesystem::is_directory(options.out_dir))
+    throw InputError(options.out_dir.string(), "--out", "cannot create the output folder");
+
+  Perception perception(dataset.scanner, dataset.workspace, dataset.object_bbox, nullptr,
+                        Parallelism{options.threads});
+  TraceRecorder trace;
+  RunReport report;
+  report.scene = options.dataset_dir.filename().string();
+  if (report.scene.empty()) report.scene = options.dataset_dir.parent_path().filename().string();
+  report.planner = "process";
+  for (const Scan& scan : scans) {
+    const PerceptionStep step = perception.add(scan);
+    ScanRecord record;
+    record.index = scan.index;
+    record.kind = scan.index == 0 ? ScanKind::kInitial : ScanKind::kModeling;
+    record.joint_rad = scan.joint_rad;
+    record.X_WS = scan.X_WS;
+    record.targets = static_cast<int>(perception.targets().size());
+    record.model_points = static_cast<int>(perception.model().size());
+    record.registration = to_string(step.registration.status);
+    for (const RunResult& run : step.runs) {
+      trace.add_run(run, scan.index, "process");
+      for (const StageTiming& t : run.timings) record.stage_ms[t.name] += t.wall_ms;
+    }
+    if (!options.quiet)
+      std::cerr << "insitu process: scan " << scan.index + 1 << "/" << scans.size() << ": "
+                << record.model_points << " model points, " << record.targets << " targets, "
+                << record.registration << "\n";
+    report.scans.push_back(std::move(record));
+  }
+  const RunResult meshing = perception.mesh();
+  trace.add_run(meshing, static_cast<int>(scans.size()), "mesh");
+  if (!report.scans.empty())
+    for (const StageTiming& t : meshing.timings) report.scans.back().stage_ms[t.name] += t.wall_ms;
+
+  report.termination = Termination::kMaxScans;
+  report.termination_detail = "every scan of the dataset was processed";
+  write_ply_points(options.out_dir / "model.ply", perception.model());
+  write_ply_mesh(options.out_dir / "mesh.ply", perception.mesh_result().mesh);
+  write_octomap_bt(perception.map(), options.out_dir / "workspace.bt");
+  trace.write(options.out_dir / "trace.json");
+  report.wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  write_report(options.out_dir / "report.json", report);
+  return report;
+}
+
+}  // namespace insitu

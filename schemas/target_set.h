@@ -1,0 +1,115 @@
+#pragma once
+/// @file
+/// TargetSet: the target patches of the paper (Torabi & Gupta 2012, sections 3.3-3.4): points of
+/// the unknown region bordering the seen part of the object surface, each with the normal of the
+/// small surface patch expected there. Its size is the termination criterion of section 5: the
+/// model is complete (within the resolution) when the set is empty.
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace insitu {
+
+/// Which end of an occlusion line a target was sampled at (paper, Fig. 2).
+enum class TargetKind : std::uint8_t {
+  /// Beside p_near, the seen point in front of the range discontinuity (or beside a hit whose
+  /// neighbour had no return, lay beyond range or outside the image). Its patch is estimated
+  /// from the occlusion surface, where the occluded surface starts.
+  kNear = 0,
+  /// Beside p_far, the seen point behind the discontinuity: its patch continues the far surface
+  /// into the shadow of the near one.
+  kFar = 1,
+};
+
+/// Target patches as a structure of arrays. Every column has size() entries; resize() resizes
+/// them all together, and references or pointers into a column go stale on resize().
+///  - position_W: 3 x N float, metres, world frame W: the target point tp_i, on an occlusion line
+///    within d_res of the seen surface;
+///  - normal_W: 3 x N float, unit vectors, world frame: the estimated patch normal n_i, oriented
+///    to the side the patch can be seen from (its observation cone is the set of directions
+///    within the breakdown angle of it);
+///  - kind: N TargetKind (near or far end of its occlusion line);
+///  - scan_index: N int32, the index (Scan::index) of the scan that created the target;
+///  - weight: N float >= 1, how many samples (of this and later scans) were merged into it;
+///  - pca_normal: N uint8, 1 if the normal is a PCA fit of the target's neighbourhood, 0 if the
+///    neighbourhood was too sparse and the normal was derived from its occlusion line alone.
+class TargetSet {
+ public:
+  TargetSet() = default;
+  explicit TargetSet(std::size_t n) { resize(n); }
+
+  std::size_t size() const { return kind_.size(); }
+  bool empty() const { return kind_.empty(); }
+
+  void resize(std::size_t n) {
+    position_W_.conservativeResize(3, static_cast<Eigen::Index>(n));
+    normal_W_.conservativeResize(3, static_cast<Eigen::Index>(n));
+    kind_.resize(n, TargetKind::kNear);
+    scan_index_.resize(n, 0);
+    weight_.resize(n, 1.0f);
+    pca_normal_.resize(n, 0);
+  }
+  void clear() { resize(0); }
+
+  const Eigen::Matrix3Xf& position_W() const { return position_W_; }
+  Eigen::Matrix3Xf& mutable_position_W() { return position_W_; }
+  const Eigen::Matrix3Xf& normal_W() const { return normal_W_; }
+  Eigen::Matrix3Xf& mutable_normal_W() { return normal_W_; }
+  const std::vector<TargetKind>& kind() const { return kind_; }
+  std::vector<TargetKind>& mutable_kind() { return kind_; }
+  const std::vector<std::int32_t>& scan_index() const { return scan_index_; }
+  std::vector<std::int32_t>& mutable_scan_index() { return scan_index_; }
+  const std::vector<float>& weight() const { return weight_; }
+  std::vector<float>& mutable_weight() { return weight_; }
+  const std::vector<std::uint8_t>& pca_normal() const { return pca_normal_; }
+  std::vector<std::uint8_t>& mutable_pca_normal() { return pca_normal_; }
+
+  /// Number of targets of `kind`.
+  std::size_t count(TargetKind kind) const {
+    std::size_t n = 0;
+    for (TargetKind k : kind_) n += k == kind ? 1 : 0;
+    return n;
+  }
+
+  /// Appends target i of `other` (other may not be *this).
+  void push_back_from(const TargetSet& other, std::size_t i) {
+    const std::size_t n = size();
+    resize(n + 1);
+    copy_target(other, i, n);
+  }
+
+  /// Keeps the targets whose keep[i] != 0 (keep has size() entries), in their order.
+  void keep_if(const std::vector<std::uint8_t>& keep) {
+    std::size_t out = 0;
+    for (std::size_t i = 0; i < size(); ++i) {
+      if (!keep[i]) continue;
+      if (out != i) copy_target(*this, i, out);
+      ++out;
+    }
+    resize(out);
+  }
+
+ private:
+  void copy_target(const TargetSet& from, std::size_t i, std::size_t to) {
+    const auto src = static_cast<Eigen::Index>(i);
+    const auto dst = static_cast<Eigen::Index>(to);
+    position_W_.col(dst) = from.position_W_.col(src);
+    normal_W_.col(dst) = from.normal_W_.col(src);
+    kind_[to] = from.kind_[i];
+    scan_index_[to] = from.scan_index_[i];
+    weight_[to] = from.weight_[i];
+    pca_normal_[to] = from.pca_normal_[i];
+  }
+
+  Eigen::Matrix3Xf position_W_;
+  Eigen::Matrix3Xf normal_W_;
+  std::vector<TargetKind> kind_;
+  std::vector<std::int32_t> scan_index_;
+  std::vector<float> weight_;
+  std::vector<std::uint8_t> pca_normal_;
+};
+
+}  // namespace insitu

@@ -1,0 +1,233 @@
+#include "stages/integrate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+
+#include "schemas/range_image.h"
+#include "stages/register.h"
+
+namespace insitu {
+
+bool IntegrateConfig::is_valid(std::string* error) const {
+  auto fail = [&](const std::string& message) {
+    if (error != nullptr) *error = message;
+    return false;
+  };
+  if (!(spacing_m > 0.0) || !std::isfinite(spacing_m)) return fail("spacing_m must be > 0");
+  if (normal_window_px < 1) return fail("normal_window_px must be >= 1");
+  if (!(normal_radius_m > 0.0)) return fail("normal_radius_m must be > 0");
+  if (min_normal_neighbours < 3) return fail("min_normal_neighbours must be >= 3");
+  return true;
+}
+
+IntegrateStage::IntegrateStage(const ScannerConfig& scanner, const Aabb& object_bbox,
+                               IntegrateConfig config, Parallelism parallelism,
+                               IntegrateStageBuffers buffers)
+    : scanner_(scanner),
+      object_bbox_(object_bbox),
+      config_(config),
+      parallelism_(parallelism),
+      names_(std::move(buffers)),
+      cells_(config.spacing_m) {
+  std::string error;
+  if (!config_.is_valid(&error)) throw std::invalid_argument("IntegrateConfig: " + error);
+}
+
+std::vector<std::string> IntegrateStage::reads() const {
+  std::vector<std::string> r{names_.scan};
+  if (!names_.registration.empty()) r.push_back(names_.registration);
+  r.push_back(names_.model);
+  return r;
+}
+
+std::vector<std::string> IntegrateStage::writes() const { return {names_.model}; }
+
+void IntegrateStage::run(BufferStore& buffers) {
+  const Scan& scan = buffers.get<Scan>(names_.scan);
+  const Pose X_WS = names_.registration.empty()
+                        ? scan.X_WS
+                        : buffers.get<ScanRegistration>(names_.registration).X_WS;
+  integrate(scan.image, X_WS, buffers.get<PointSet>(names_.model));
+}
+
+void IntegrateStage::reindex(const PointSet& model) {
+  hash_.clear(model.size());
+  const Eigen::Matrix3Xf& xyz = model.xyz();
+  for (std::size_t i = 0; i < model.size(); ++i)
+    hash_.set(CellIndex::key(cells_.cell_of(xyz.col(static_cast<Eigen::Index>(i)).data())),
+              static_cast<std::uint32_t>(i));
+  last_integration_.assign(model.size(), -1);
+  indexed_size_ = model.size();
+}
+
+namespace {
+
+// PCA normal of the returns around pixel (row, col) within radius of its point (scanner frame),
+// oriented towards the scanner origin. Returns false with too few neighbours.
+bool window_normal(const std::vector<Eigen::Vector3f>& p_S, const std::vector<std::uint8_t>& hit,
+                   int width, int height, int row, int col, int window, float radius2,
+                   int min_neighbours, Eigen::Vector3f* normal_S) {
+  const Eigen::Vector3f& c = p_S[static_cast<std::size_t>(row) * width + col];
+  double n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
+  for (int r = std::max(0, row - window); r <= std::min(height - 1, row + window); ++r)
+    for (int q = std::max(0, col - window); q <= std::min(width - 1, col + window); ++q) {
+      const std::size_t j = static_cast<std::size_t>(r) * width + q;
+      if (!hit[j]) continue;
+      const Eigen::Vector3f d = p_S[j] - c;
+      if (d.squaredNorm() > radius2) continue;
+      const double dx = d.x(), dy = d.y(), dz = d.z();
+      n += 1;
+      sx += dx; sy += dy; sz += dz;
+      sxx += dx * dx; sxy += dx * dy; sxz += dx * dz;
+      syy += dy * dy; syz += dy * dz; szz += dz * dz;
+    }
+  if (n < min_neighbours) return false;
+  const Eigen::Vector3d mean(sx / n, sy / n, sz / n);
+  Eigen::Matrix3d cov;
+  cov(0, 0) = sxx / n - mean.x() * mean.x();
+  cov(0, 1) = sxy / n - mean.x() * mean.y();
+  cov(0, 2) = sxz / n - mean.x() * mean.z();
+  cov(1, 1) = syy / n - mean.y() * mean.y();
+  cov(1, 2) = syz / n - mean.y() * mean.z();
+  cov(2, 2) = szz / n - mean.z() * mean.z();
+  cov(1, 0) = cov(0, 1);
+  cov(2, 0) = cov(0, 2);
+  cov(2, 1) = cov(1, 2);
+  const double trace = cov.trace();
+  if (!(trace > 0.0)) return false;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
+  solver.computeDirect(cov / trace);
+  Eigen::Vector3d nrm = solver.eigenvectors().col(0).normalized();
+  // Scanner frame: the origin is at 0, so the point's direction to the scanner is -c.
+  if (nrm.dot(-c.cast<double>()) < 0.0) nrm = -nrm;
+  *normal_S = nrm.cast<float>();
+  return true;
+}
+
+}  // namespace
+
+void IntegrateStage::integrate(const RangeImage& image, const Pose& X_WS, PointSet& model) {
+  const int w = scanner_.width;
+  const int h = scanner_.height;
+  if (image.width != w || image.height != h || image.range_m.size() != static_cast<std::size_t>(w) * h) {
+    std::ostringstream message;
+    message << "IntegrateStage: the range image is " << image.width << " x " << image.height
+            << " with " << image.range_m.size() << " ranges, the scanner " << w << " x " << h;
+    throw std::invalid_argument(message.str());
+  }
+  model.enable_normals();
+  model.enable_counts();
+  if (model.size() != indexed_size_ || last_integration_.size() != model.size()) reindex(model);
+  ++integration_;
+  stats_ = {};
+
+  const std::size_t n = image.size();
+  if (rays_.width() != w || rays_.height() != h) rays_.reset(w, h, scanner_.fov_rad);
+  p_S_.resize(n);
+  p_W_.resize(n);
+  n_W_.resize(n);
+  hit_.assign(n, 0);
+  state_.assign(n, 0);
+
+  const Eigen::Matrix3f R_WS = X_WS.linear().cast<float>();
+  const Eigen::Vector3f t_WS = X_WS.translation().cast<float>();
+  const std::size_t rows = static_cast<std::size_t>(h);
+  parallel_for(rows, parallelism_, [&](std::size_t row) {
+    for (int col = 0; col < w; ++col) {
+      const std::size_t i = row * w + col;
+      const float r = image.range_m[i];
+      if (!RangeImage::is_hit(r)) continue;
+      p_S_[i] = r * rays_.ray_S(static_cast<int>(row), col);
+      hit_[i] = 1;
+    }
+  });
+  // Second pass: world points, box test, normals (states: 0 no return, 1 outside the box,
+  // 2 no normal, 3 candidate).
+  const float radius2 = static_cast<float>(config_.normal_radius_m * config_.normal_radius_m);
+  parallel_for(rows, parallelism_, [&](std::size_t row) {
+    for (int col = 0; col < w; ++col) {
+      const std::size_t i = row * w + col;
+      if (!hit_[i]) continue;
+      p_W_[i] = R_WS * p_S_[i] + t_WS;
+      if (!object_bbox_.contains(p_W_[i].cast<double>())) {
+        state_[i] = 1;
+        continue;
+      }
+      Eigen::Vector3f normal_S;
+      if (!window_normal(p_S_, hit_, w, h, static_cast<int>(row), col, config_.normal_window_px,
+                         radius2, config_.min_normal_neighbours, &normal_S)) {
+        state_[i] = 2;
+        continue;
+      }
+      n_W_[i] = R_WS * normal_S;
+      state_[i] = 3;
+    }
+  });
+
+  // Serial merge in pixel order. Accepted points are collected first (the model is resized
+  // once); index j >= base refers to added_[j - base].
+  const std::size_t base = model.size();
+  added_.clear();
+  auto position = [&](std::uint32_t j) -> Eigen::Vector3f {
+    return j < base ? Eigen::Vector3f(model.xyz().col(j)) : p_W_[added_[j - base]];
+  };
+  const float spacing2 = static_cast<float>(config_.spacing_m * config_.spacing_m);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (state_[i] == 0) continue;
+    ++stats_.returns;
+    if (state_[i] == 1) continue;
+    ++stats_.inside_bbox;
+    if (state_[i] == 2) {
+      ++stats_.without_normal;
+      continue;
+    }
+    const Eigen::Vector3f& p = p_W_[i];
+    const Eigen::Vector3i cell = cells_.cell_of(p.data());
+    std::uint32_t match = hash_.find(CellIndex::key(cell));
+    if (match == CellHash::kNone) {
+      float best2 = spacing2;
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            if (dx == 0 && dy == 0 && dz == 0) continue;
+            const std::uint32_t j =
+                hash_.find(CellIndex::key(cell.x() + dx, cell.y() + dy, cell.z() + dz));
+            if (j == CellHash::kNone) continue;
+            const float d2 = (position(j) - p).squaredNorm();
+            if (d2 < best2) {  // strictly closer than spacing_m; ties go to the first cell visited
+              best2 = d2;
+              match = j;
+            }
+          }
+    }
+    if (match != CellHash::kNone) {
+      ++stats_.duplicates;
+      // Points added by this scan have last_integration_ == integration_ already.
+      if (match < base && last_integration_[match] != integration_) {
+        last_integration_[match] = integration_;
+        std::uint16_t& count = model.mutable_scan_count()[match];
+        if (count < 65535) ++count;
+      }
+      continue;
+    }
+    hash_.set(CellIndex::key(cell), static_cast<std::uint32_t>(base + added_.size()));
+    added_.push_back(static_cast<std::uint32_t>(i));
+  }
+  model.resize(base + added_.size());
+  for (std::size_t a = 0; a < added_.size(); ++a) {
+    const auto index = static_cast<Eigen::Index>(base + a);
+    model.mutable_xyz().col(index) = p_W_[added_[a]];
+    model.mutable_normals().col(index) = n_W_[added_[a]];
+    model.mutable_scan_count()[base + a] = 1;
+  }
+  last_integration_.resize(model.size(), integration_);
+  stats_.added = added_.size();
+  indexed_size_ = model.size();
+  stats_.model_points = model.size();
+}
+
+}  // namespace insitu

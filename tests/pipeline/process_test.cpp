@@ -1,0 +1,191 @@
+// `insitu process` end to end: a dataset recorded from the simulator (several views of the mug)
+// is rebuilt into a model that lies on the true surface, a mesh and a map; bad datasets exit 2,
+// naming the file and the field, and write nothing.
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <regex>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <octomap/OcTree.h>
+
+#include "pipeline/sim/sim_executor.h"
+#include "schemas/dataset.h"
+#include "schemas/mesh_io.h"
+#include "schemas/png_io.h"
+#include "schemas/scene.h"
+
+namespace insitu {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int status = -1;
+  std::string output;
+};
+
+Outcome run(const std::string& args) {
+  const std::string command = std::string(INSITU_BINARY) + " " + args + " 2>&1";
+  Outcome outcome;
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(command.c_str(), "r"), pclose);
+  std::array<char, 4096> buffer{};
+  while (std::fgets(buffer.data(), buffer.size(), pipe.get())) outcome.output += buffer.data();
+  const int raw = pclose(pipe.release());
+  outcome.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return outcome;
+}
+
+const char* const kOutputs[] = {"model.ply", "mesh.ply", "workspace.bt", "report.json", "trace.json"};
+
+class ProcessTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    // One folder per process: CTest runs each test of this suite as a process of its own.
+    root_ = fs::temp_directory_path() / ("insitu_process_test_" + std::to_string(::getpid()));
+    fs::remove_all(root_);
+    scene_ = std::make_unique<Scene>(load_scene(std::string(INSITU_DATASETS_DIR) + "/scenes/mug.json"));
+    SimExecutor executor(*scene_, /*seed=*/5);
+    DatasetWriter writer(root_ / "dataset", scene_->scanner, scene_->workspace, scene_->object_bbox);
+    // Pan the base joint around home: overlapping views of the mug from the robot's side.
+    const JointVector home = executor.true_configuration();
+    int index = 0;
+    for (double pan_deg : {0.0, 8.0, -8.0, 14.0}) {
+      JointVector q = home;
+      q[0] += deg_to_rad(pan_deg);
+      q[4] += deg_to_rad(-0.5 * pan_deg);
+      ASSERT_TRUE(executor.move({executor.reported_configuration(), q})) << pan_deg;
+      writer.add(executor.scan(index++));
+    }
+  }
+  static void TearDownTestSuite() { fs::remove_all(root_); }
+
+  static fs::path root_;
+  static std::unique_ptr<Scene> scene_;
+};
+
+fs::path ProcessTest::root_;
+std::unique_ptr<Scene> ProcessTest::scene_;
+
+TEST_F(ProcessTest, RebuildsAModelOnTheTrueSurfaceWithMeshAndMap) {
+  const fs::path out = root_ / "out";
+  const Outcome r = run("process " + (root_ / "dataset").string() + " --quiet --out " + out.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* name : kOutputs) EXPECT_TRUE(fs::exists(out / name)) << name;
+
+  const PointSet model = load_ply_points(out / "model.ply");
+  ASSERT_GT(model.size(), 1000u);
+  ASSERT_TRUE(model.has_normals());
+  // Every model point lies inside the object box and on the true mug surface: registration and
+  // integration together are within a few millimetres (noise 1 mm, joint noise 0.05 deg).
+  World world(*scene_);
+  std::size_t near_surface = 0;
+  for (std::size_t i = 0; i < model.size(); ++i) {
+    const Eigen::Vector3d p = model.xyz().col(static_cast<Eigen::Index>(i)).cast<double>();
+    EXPECT_TRUE(scene_->object_bbox.contains(p));
+    near_surface += world.distance_to_surface_m(p, ShapeSet::kObject, 0.01) <= 0.003;
+  }
+  EXPECT_GT(static_cast<double>(near_surface) / model.size(), 0.99);
+
+  const TriangleMesh mesh = load_mesh(out / "mesh.ply");
+  EXPECT_GT(mesh.num_triangles(), 100);
+
+  octomap::OcTree tree(0.1);
+  std::ifstream bt(out / "workspace.bt", std::ios::binary);
+  ASSERT_TRUE(tree.readBinary(bt));
+  EXPECT_DOUBLE_EQ(tree.getResolution(), scene_->workspace.resolution_m);
+  EXPECT_GT(tree.getNumLeafNodes(), 100u);
+
+  const nlohmann::json report = nlohmann::json::parse(std::ifstream(out / "report.json"));
+  ASSERT_EQ(report["scans"].size(), 4u);
+  for (const char* stage : {"ingest", "register", "map_update", "integrate", "targets"})
+    EXPECT_TRUE(report["scans"][1]["stage_ms"].contains(stage)) << stage;
+  EXPECT_GT(report["scans"][3]["model_points"].get<int>(), report["scans"][0]["model_points"].get<int>());
+  EXPECT_EQ(report["scans"][1]["registration"], "converged");
+
+  // `evaluate` scores it: four views from the robot's side see part of the mug, accurately.
+  const Outcome scored = run("evaluate " + scene_->file.string() + " " + (out / "model.ply").string() +
+                             " --tolerance-m 0.005 2>/dev/null");
+  ASSERT_EQ(scored.status, 0) << scored.output;
+  const nlohmann::json evaluation = nlohmann::json::parse(scored.output);
+  EXPECT_GT(evaluation["coverage"].get<double>(), 0.3);
+  EXPECT_LT(evaluation["coverage"].get<double>(), 0.95);
+  EXPECT_LT(evaluation["accuracy_mean_m"].get<double>(), 0.002);
+}
+
+TEST_F(ProcessTest, SameResultAtAnyThreadCount) {
+  ASSERT_EQ(run("process " + (root_ / "dataset").string() + " --quiet --threads 1 --out " +
+                (root_ / "t1").string()).status, 0);
+  ASSERT_EQ(run("process " + (root_ / "dataset").string() + " --quiet --threads 2 --out " +
+                (root_ / "t2").string()).status, 0);
+  for (const char* name : {"model.ply", "workspace.bt"}) {
+    std::stringstream a, b;
+    a << std::ifstream(root_ / "t1" / name, std::ios::binary).rdbuf();
+    b << std::ifstream(root_ / "t2" / name, std::ios::binary).rdbuf();
+    EXPECT_TRUE(a.str() == b.str()) << name;
+  }
+  // CGAL's advancing front breaks ties between candidate facets by the memory order of its
+  // handles, so the mesh of the same model can differ in a few triangles from one process to
+  // another (known limitation, README). It is the same surface: compare sizes.
+  const TriangleMesh m1 = load_mesh(root_ / "t1/mesh.ply"), m2 = load_mesh(root_ / "t2/mesh.ply");
+  EXPECT_NEAR(m1.num_triangles(), m2.num_triangles(), 0.02 * m1.num_triangles());
+}
+
+struct BadDataset {
+  const char* name;
+  std::function<void(const fs::path& dir)> spoil;
+  const char* message;  // regex
+};
+
+TEST_F(ProcessTest, BadDatasetsExitTwoNamingFileAndFieldAndWriteNothing) {
+  auto spoil_json = [](const fs::path& dir, const std::string& from, const std::string& to) {
+    std::stringstream text;
+    text << std::ifstream(dir / "dataset.json").rdbuf();
+    std::string s = text.str();
+    const auto at = s.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    s.replace(at, from.size(), to);
+    std::ofstream(dir / "dataset.json") << s;
+  };
+  const std::vector<BadDataset> cases = {
+      {"truncated png",
+       [](const fs::path& dir) { fs::resize_file(dir / "scans/0002.png", fs::file_size(dir / "scans/0002.png") / 2); },
+       "scans/0002.png: image_data"},
+      {"wrong image size",
+       [](const fs::path& dir) {
+         Gray16Image small(16, 16);
+         write_png_gray16(dir / "scans/0001.png", small);
+       },
+       "scans/0001.png: size"},
+      {"missing file", [](const fs::path& dir) { fs::remove(dir / "scans/0003.png"); },
+       "dataset.json: /scans/3/file: no such file"},
+      {"non-finite number",
+       [&](const fs::path& dir) { spoil_json(dir, "0.0001", "1e999"); },
+       "dataset.json: /range_scale_m: .*finite"},
+  };
+  for (const BadDataset& c : cases) {
+    SCOPED_TRACE(c.name);
+    const fs::path dir = root_ / "bad";
+    fs::remove_all(dir);
+    fs::copy(root_ / "dataset", dir, fs::copy_options::recursive);
+    c.spoil(dir);
+    const fs::path out = root_ / "bad_out";
+    fs::remove_all(out);
+    const Outcome r = run("process " + dir.string() + " --out " + out.string());
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_TRUE(std::regex_search(r.output, std::regex(c.message))) << r.output;
+    for (const char* name : kOutputs) EXPECT_FALSE(fs::exists(out / name)) << name;
+  }
+}
+
+}  // namespace
+}  // namespace insitu
