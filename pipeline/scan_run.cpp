@@ -4,10 +4,13 @@
 #include <system_error>
 
 #include "pipeline/dag.h"
+#include "pipeline/perception.h"
 #include "pipeline/scheduler.h"
+#include "pipeline/sim/evaluate.h"
 #include "pipeline/sim/sim_executor.h"
 #include "pipeline/trace.h"
 #include "schemas/error.h"
+#include "schemas/mesh_io.h"
 #include "schemas/scene.h"
 #include "stages/executor_stages.h"
 #include "stages/record_stage.h"
@@ -61,16 +64,38 @@ RunReport run_scan(const ScanOptions& options) {
   record_entry.X_WS = taken.X_WS;
   record_entry.path_length_rad = buffers.get<MotionResult>("motion").path_length_rad;
   for (const StageTiming& t : initial.timings) record_entry.stage_ms[t.name] = t.wall_ms;
+
+  // Perception of the scan: the same code `process` runs on the recorded dataset.
+  Perception perception(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot,
+                        Parallelism{options.threads});
+  const PerceptionStep step = perception.add(as_recorded(taken, dataset.dataset().range_scale_m));
+  for (const RunResult& run : step.runs) {
+    trace.add_run(run, 0, "initial");
+    for (const StageTiming& t : run.timings) record_entry.stage_ms[t.name] += t.wall_ms;
+  }
+  const RunResult meshing = perception.mesh();
+  trace.add_run(meshing, 0, "initial");
+  for (const StageTiming& t : meshing.timings) record_entry.stage_ms[t.name] += t.wall_ms;
+  record_entry.registration = to_string(step.registration.status);
+  record_entry.targets = static_cast<int>(perception.targets().size());
+  record_entry.model_points = static_cast<int>(perception.model().size());
+  if (!scene.objects.empty()) {
+    ModelEvaluator evaluator(scene, executor.world(), EvaluateConfig{}, Parallelism{options.threads});
+    record_entry.coverage = evaluator.evaluate(perception.model()).coverage;
+  }
   report.scans.push_back(record_entry);
 
   report.termination = Termination::kNoProgress;
   report.termination_detail =
-      "only the initial scan is taken: the perception stages and view planners that continue "
+      "only the initial scan is taken: the view planners and the motion planner that continue "
       "the loop are not built yet";
   report.safety.collisions = executor.safety().collisions;
   report.safety.min_clearance_m = executor.safety().min_clearance_m;
   report.wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  write_ply_points(out_dir / "model.ply", perception.model());
+  write_ply_mesh(out_dir / "mesh.ply", perception.mesh_result().mesh);
+  write_octomap_bt(perception.map(), out_dir / "workspace.bt");
   trace.write(out_dir / "trace.json");
   write_report(out_dir / "report.json", report);
   return report;

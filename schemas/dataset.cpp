@@ -361,4 +361,23 @@ void DatasetWriter::write_json() const {
   write_file_atomically(dataset_.dir / "dataset.json", format_dataset_json(dataset_));
 }
 
+Scan as_recorded(const Scan& scan, double range_scale_m) {
+  Scan recorded;
+  recorded.index = scan.index;
+  recorded.image = scan.image;
+  for (float& r : recorded.image.range_m) {
+    const std::uint16_t s = range_to_sample(r, range_scale_m);
+    r = s == kNoReturnSample      ? RangeImage::kNoReturn
+        : s == kBeyondRangeSample ? RangeImage::kBeyondRange
+                                  : static_cast<float>(s * range_scale_m);
+  }
+  const nlohmann::json pose = pose_to_json_quat_wxyz(scan.X_WS);
+  recorded.X_WS = pose_from_json_quat_wxyz(pose, "", "");
+  for (int j = 0; j < 6; ++j) {
+    const nlohmann::json deg = rad_to_deg(scan.joint_rad[j]);
+    recorded.joint_rad[j] = deg_to_rad(deg.get<double>());
+  }
+  return recorded;
+}
+
 }  // namespace insitu

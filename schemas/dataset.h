@@ -89,6 +89,11 @@ std::uint16_t range_to_sample(float range_m, double range_scale_m);
 void write_range_image(const std::filesystem::path& png, const RangeImage& image,
                        double range_scale_m);
 
+/// `scan` exactly as read_scan() will read it back after DatasetWriter::add(): ranges quantised
+/// to the PNG samples, the pose through its stored quaternion, joint angles through degrees.
+/// The live loop perceives this, so re-playing its dataset with `process` gives the same model.
+Scan as_recorded(const Scan& scan, double range_scale_m);
+
 /// Records a dataset as scans arrive, so that after a kill at any instant DIR is a valid
 /// dataset holding every scan whose add() returned.
 ///
