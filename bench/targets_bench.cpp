@@ -21,6 +21,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+
+#include <unistd.h>
 #include <string>
 
 #include <benchmark/benchmark.h>
@@ -269,4 +272,18 @@ BENCHMARK(BM_SpeedupInterleaved)->Unit(benchmark::kMillisecond)->UseRealTime()->
 }  // namespace
 }  // namespace insitu
 
-BENCHMARK_MAIN();
+// OpenMP's idle threads spin for a while after each parallel region by default (libgomp), and in
+// the interleaved benchmark they would steal the cores from the insitu run that follows PCL's.
+// The wait policy is read when libgomp loads, before main(), so the program re-executes itself
+// once with OMP_WAIT_POLICY=PASSIVE unless the caller chose a policy.
+int main(int argc, char** argv) {
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr) {
+    setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: then run as we are
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

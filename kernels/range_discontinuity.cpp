@@ -228,8 +228,10 @@ std::size_t extract_occlusion_lines_reference(const RangeImage& image, double fo
     const int near = classify_pair(value(ar, ac), value(br, bc), rule, &cause);
     if (near == 0) return;
     if (total < capacity) {
-      if (near == 1) make_line(image, ar, ac, br, bc, cause, ray_W(ar, ac), ray_W(br, bc), origin_W, lines + total);
-      else make_line(image, br, bc, ar, ac, cause, ray_W(br, bc), ray_W(ar, ac), origin_W, lines + total);
+      if (near == 1)
+        make_line(image, ar, ac, br, bc, cause, ray_W(ar, ac), ray_W(br, bc), origin_W, lines + total);
+      else
+        make_line(image, br, bc, ar, ac, cause, ray_W(br, bc), ray_W(ar, ac), origin_W, lines + total);
     }
     ++total;
   };
@@ -304,7 +306,8 @@ void observed_by_scan(std::size_t n, const float* xyz_W, const RangeImage& image
   const int h = rays.height();
   parallel_for(n, parallelism, [&](std::size_t i) {
     observed[i] = 0;
-    const Eigen::Vector3f p_S = R_SW * Eigen::Vector3f(xyz_W[3 * i], xyz_W[3 * i + 1], xyz_W[3 * i + 2]) + t_SW;
+    const Eigen::Vector3f p_W(xyz_W[3 * i], xyz_W[3 * i + 1], xyz_W[3 * i + 2]);
+    const Eigen::Vector3f p_S = R_SW * p_W + t_SW;
     float row_f, col_f;
     if (!rays.project(p_S, &row_f, &col_f)) return;
     const int rn = static_cast<int>(std::lround(row_f));
@@ -373,7 +376,10 @@ struct Moments {
     const double c0 = u - l;
     const double c1 = (u * (u + 1.0) - l * (l + 1.0)) * 0.5;
     const double c2 = (u * (u + 1.0) * (2.0 * u + 1.0) - l * (l + 1.0) * (2.0 * l + 1.0)) * (1.0 / 6.0);
-    for (int j = 0; j < 10; ++j) s[j] += c0 * e.moment[0][j] + c1 * e.moment[1][j] + c2 * e.moment[2][j];
+    using Moments10 = Eigen::Matrix<double, 10, 1>;
+    Eigen::Map<Moments10>(s) += c0 * Eigen::Map<const Moments10>(e.moment[0]) +
+                                c1 * Eigen::Map<const Moments10>(e.moment[1]) +
+                                c2 * Eigen::Map<const Moments10>(e.moment[2]);
   }
 
   // Sums of absolute coordinates p -> sums of offsets d = p - q (exact algebra, in double).

@@ -178,11 +178,12 @@ struct OcclusionEnd {
   Eigen::Vector3f direction_W;  ///< the line's direction (near end) or its opposite (far end)
   std::uint32_t samples;        ///< K of LineSampling
   std::int32_t col;             ///< the line's near pixel column
-  float depth_lo_m, depth_hi_m;  ///< the samples' distances to the scanner origin lie in this interval
+  float depth_lo_m, depth_hi_m;  ///< the samples' distances to the scan's origin lie in here
   /// For the closed-form moments of a run of samples a + k w (world frame, double; a = anchor,
   /// w = spacing * direction): the moments (1, x, y, z, xx, xy, xz, yy, yz, zz) of the run
-  /// k = lo .. hi are sum_j c_j moment[j] with c = (count, sum k, sum k^2), i.e. moment[0] =
-  /// (1, a, upper(a a^T)), moment[1] = (0, w, upper(a w^T + w a^T)), moment[2] = (0, 0, upper(w w^T)).
+  /// k = lo .. hi are sum_j c_j moment[j] with c = (count, sum k, sum k^2), i.e.
+  /// moment[0] = (1, a, upper(a a^T)), moment[1] = (0, w, upper(a w^T + w a^T)),
+  /// moment[2] = (0, 0, upper(w w^T)).
   double moment[3][10];
 };
 
@@ -213,13 +214,15 @@ std::size_t index_occlusion_ends(std::size_t n, const OcclusionLine* lines,
 /// angle of at most asin(radius_m / |q - origin|) from q's ray, belongs to a line whose near
 /// pixel lies in a window around q's pixel that this angle bounds (rows at fov / height per row,
 /// columns at (cos(fov / 2) - angle) fov / width per column, plus two pixels), each row of which
-/// is one range of `ends` (index_occlusion_ends()). The ball meets each end's
-/// line in an interval, whose run of samples is computed analytically and added in closed form
-/// (sums of 1, k, k^2), so the cost does not grow with the sampling density. The neighbour sets
-/// equal the reference's except for samples within float rounding (~1e-7 relative) of the
-/// sphere. ends and pixel_offsets: from index_occlusion_ends() for the same spacing_m (with a
-/// region, the queries must lie inside it and margin_m must be >= radius_m); X_WS: the scan's pose (the lines are in the world frame). Runs in parallel
-/// over the queries.
+/// is one range of `ends` (index_occlusion_ends()). Ends are first tested on their depth
+/// interval, then on the distance of their line. The ball meets each end's line in an interval,
+/// whose run of samples is computed analytically and added in closed form (sums of 1, k, k^2),
+/// so the cost does not grow with the sampling density. The neighbour sets equal the
+/// reference's except for samples within float rounding (~1e-7 relative) of the sphere.
+/// ends and pixel_offsets: from index_occlusion_ends() for the same spacing_m (with a region,
+/// the queries must lie inside it and margin_m must be >= radius_m). X_WS: the scan's pose (the
+/// lines are in the world frame). Runs in parallel over the queries (one task per thread, each
+/// taking every threads-th query); each output depends on its query only.
 void occlusion_surface_normals(const OcclusionEnd* ends, const std::uint32_t* pixel_offsets,
                                const PixelRayTable& rays, const Pose& X_WS, float spacing_m,
                                std::size_t m, const float* query_xyz, float radius_m,

@@ -187,31 +187,28 @@ void IntegrateStage::integrate(const RangeImage& image, const Pose& X_WS, PointS
     }
     const Eigen::Vector3f& p = p_W_[i];
     const Eigen::Vector3i cell = cells_.cell_of(p.data());
-    std::uint32_t match = hash_.find(CellIndex::key(cell));
-    if (match == CellHash::kNone) {
-      float best2 = spacing2;
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            if (dx == 0 && dy == 0 && dz == 0) continue;
-            const std::uint32_t j =
-                hash_.find(CellIndex::key(cell.x() + dx, cell.y() + dy, cell.z() + dz));
-            if (j == CellHash::kNone) continue;
-            const float d2 = (position(j) - p).squaredNorm();
-            if (d2 < best2) {  // strictly closer than spacing_m; ties go to the first cell visited
-              best2 = d2;
-              match = j;
-            }
-          }
-    }
-    if (match != CellHash::kNone) {
-      ++stats_.duplicates;
+    // A duplicate if its cell is taken or a model point lies closer than the spacing; then every
+    // earlier model point it falls on (its cell's, and those closer than the spacing) was seen
+    // by this scan again.
+    bool duplicate = false;
+    auto saw = [&](std::uint32_t j) {
+      duplicate = true;
       // Points added by this scan have last_integration_ == integration_ already.
-      if (match < base && last_integration_[match] != integration_) {
-        last_integration_[match] = integration_;
-        std::uint16_t& count = model.mutable_scan_count()[match];
+      if (j < base && last_integration_[j] != integration_) {
+        last_integration_[j] = integration_;
+        std::uint16_t& count = model.mutable_scan_count()[j];
         if (count < 65535) ++count;
       }
+    };
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const std::uint32_t j = hash_.find(CellIndex::key(cell.x() + dx, cell.y() + dy, cell.z() + dz));
+          if (j == CellHash::kNone) continue;
+          if ((dx == 0 && dy == 0 && dz == 0) || (position(j) - p).squaredNorm() < spacing2) saw(j);
+        }
+    if (duplicate) {
+      ++stats_.duplicates;
       continue;
     }
     hash_.set(CellIndex::key(cell), static_cast<std::uint32_t>(base + added_.size()));

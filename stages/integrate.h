@@ -70,11 +70,12 @@ struct IntegrateStats {
 /// registered pose. Those inside object_bbox (closed box) that have a normal are merged into the
 /// model in pixel order (row-major): a point is a duplicate if its spacing_m cell already holds a
 /// model point, or a model point lies closer than spacing_m (the 27 cells around it are
-/// searched); then that point (the cell's own, else the nearest) has its scan_count incremented
-/// -- once per scan, however many of the scan's points fall on it -- and the new point is
-/// dropped. Otherwise the point is appended with its normal and scan_count 1, and later points of
-/// the same scan see it. So at most one model point lies in a cell and no two lie closer than
-/// spacing_m. Existing points keep their position and normal (first seen wins).
+/// searched); then each of those model points (its cell's, and every one closer than spacing_m)
+/// has its scan_count incremented -- once per scan, however many of the scan's points fall on it
+/// -- and the new point is dropped. Otherwise the point is appended with its normal and
+/// scan_count 1, and later points of the same scan see it. So at most one model point lies in a
+/// cell and no two lie closer than spacing_m. Existing points keep their position and normal
+/// (first seen wins).
 ///
 /// The stage keeps a hash of the model's cells between runs; if the model's size is not what the
 /// stage left it at (another writer, or a new model), it re-indexes the model first.

@@ -152,7 +152,8 @@ void TargetStage::merge_into(TargetSet* out, std::size_t existing, int scan_inde
         const int i = cell.x() + ((corner & 1) ? side.x() : 0);
         const int j = cell.y() + ((corner & 2) ? side.y() : 0);
         const int k = cell.z() + ((corner & 4) ? side.z() : 0);
-        for (std::uint32_t t = merge_hash_.find(CellIndex::key(i, j, k)); t != CellHash::kNone; t = merge_next_[t])
+        for (std::uint32_t t = merge_hash_.find(CellIndex::key(i, j, k)); t != CellHash::kNone;
+             t = merge_next_[t])
           if ((out->position_W().col(t) - p).squaredNorm() < merge2) {
             into = t;
             break;
@@ -248,7 +249,8 @@ void TargetStage::compute_normals(const PointSet& model, const Pose& X_WS, Targe
         const Eigen::Vector3i c = cells.cell_of(p.data());
         for (int dz = -1; dz <= 1; ++dz)
           for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) cell_marks_.set(CellIndex::key(c.x() + dx, c.y() + dy, c.z() + dz), 1);
+            for (int dx = -1; dx <= 1; ++dx)
+              cell_marks_.set(CellIndex::key(c.x() + dx, c.y() + dy, c.z() + dz), 1);
       }
       // The points in the queries' cells (cell edge = radius, so all within the radius of a
       // query), behind a cheap box test.

@@ -46,8 +46,10 @@ struct TargetConfig {
   /// (TargetSet::pca_normal 0).
   int min_neighbours = 8;
   /// No two targets lie closer than this (a new one that would is merged into the older one),
-  /// metres, >= 0.
-  double merge_distance_m = 0.005;
+  /// metres, >= 0. Below spacing_m, so that the samples of one line are never merged (they are
+  /// exactly spacing_m apart), while those of neighbouring pixels' lines (a pixel pitch, 2-4 mm
+  /// at 0.5-1 m) mostly are.
+  double merge_distance_m = 0.004;
   /// Range-jump rule (kernels/range_discontinuity.h DiscontinuityRule): noise sigmas, > 0, and
   /// the steepest incidence of a continuous surface, radians (< 0: the scanner's breakdown angle).
   double jump_noise_sigmas = 4.0;
@@ -107,27 +109,38 @@ struct TargetStats {
 ///     looked at from a view that sees past it.
 ///  4. Merge near-duplicates: in order (the kept targets, then the new samples in line order) a
 ///     sample closer than merge_distance_m to a kept target is merged into it (its weight grows).
-///  5. Normals of the new targets, PCA over KdTree neighbours within pca_radius_m:
+///  5. Normals of the new targets: PCA of their neighbourhoods within pca_radius_m.
 ///     - kFar (the paper: "the unseen surface ... could be estimated by continuing the seen
-///       surface"): over the object cloud (buffers.model), oriented towards the scanner that
-///       saw p_far;
-///     - kNear: over the scan's occlusion-surface points (occlusion_points(): every line sampled
-///       every spacing_m up to d_res_m + pca_radius_m from each end) by default, found through
-///       the image (kernels/range_discontinuity.h occlusion_surface_normals(): no tree to build), or over those and the object cloud
-///       (NearNormalSource::kObjectAndOcclusion, the section 3.4 prose; Algorithm 1 swaps near
-///       and far in its kd-tree assignment, the prose and the issue are followed here). Oriented
-///       along the line's side_W: away from the seen surface behind p_near, towards the side the
-///       neighbouring ray passed, which is where a viewpoint must be to see the patch.
+///       surface"): over the object cloud (buffers.model), KdTree neighbours (the tree is built
+///       over the model points in the queries' cells only), oriented towards the scanner that
+///       saw p_far.
+///     - kNear, by default (NearNormalSource::kOcclusionSurface): over the scan's
+///       occlusion-surface points (occlusion_points(): every line sampled every spacing_m up to
+///       d_res_m + pca_radius_m from each end), found through the range image rather than a
+///       tree (kernels/range_discontinuity.h occlusion_surface_normals(): exact neighbour sets,
+///       closed-form sums along each line). With NearNormalSource::kObjectAndOcclusion (the
+///       section 3.4 prose and the issue: "the object cloud plus occlusion-surface points"), over
+///       both, KdTree neighbours. Algorithm 1 swaps near and far in its kd-tree assignment; the
+///       prose is followed. Oriented along the line's side_W: away from the seen surface behind
+///       p_near, to the side the neighbouring ray passed, where the viewpoints that see past the
+///       silhouette are.
 ///     Why the occlusion surface alone by default: along a smooth silhouette the occlusion
 ///     surface is tangent to the object, so its normal IS the normal of the hidden surface where
-///     it starts; at a sharp edge the hidden face turns further away than the occlusion surface,
-///     so the occlusion normal is the nearest orientation the face can have, while adding the
-///     seen surface's points tilts the estimate back towards the seen face (by about half the
-///     angle between the two at a box edge, measured 15-25 degrees), i.e. towards views the
-///     hidden face is less visible from.
+///     it starts (tests: within 10 degrees of a sphere's normals); at a sharp edge the hidden face
+///     turns further away than the occlusion surface by an angle the scan does not reveal, and
+///     the occlusion normal is the nearest orientation the face can have. Adding the seen
+///     surface's points tilts the estimate back towards the seen face (by 12-30 degrees at the
+///     test box's edges), i.e. towards the views the hidden face is least visible from.
 ///     With fewer than min_neighbours neighbours the normal comes from the line alone: side_W
 ///     (near) or the direction back to the scanner (far), pca_normal 0.
 /// Only the new targets get normals; kept targets keep theirs.
+///
+/// Why the workspace map is not read: the paper checks a target's voxel to tell whether it was
+/// scanned before, but a target lies within d_res (2 cm) of the seen surface, on the boundary of
+/// the free space its own scan carved, so its voxel at the map's 2 cm is free or occupied as
+/// soon as that scan is integrated (measured: 0 of 219 fresh targets of a box scan in an unknown
+/// voxel at 2 cm, 13 at 5 mm). Step 3's test at pixel resolution against the kept scans is the
+/// exact form of that check.
 ///
 /// Deterministic: the same scans give the same targets at any parallelism.threads.
 class TargetStage : public Stage {
