@@ -18,27 +18,15 @@
 #include <nlohmann/json.hpp>
 
 #include "schemas/dataset.h"
+#include "tests/support/run_insitu.h"
 
 namespace insitu {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Outcome {
-  int status = -1;
-  std::string output;  // stdout and stderr together
-};
-
-Outcome run(const std::string& args) {
-  const std::string command = std::string(INSITU_BINARY) + " " + args + " 2>&1";
-  Outcome outcome;
-  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(command.c_str(), "r"), pclose);
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe.get())) outcome.output += buffer.data();
-  const int raw = pclose(pipe.release());
-  outcome.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return outcome;
-}
+using testing::Outcome;
+const auto run = testing::run_insitu;
 
 std::string read_file(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

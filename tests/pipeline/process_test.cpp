@@ -20,6 +20,7 @@
 
 #include "pipeline/sim/sim_executor.h"
 #include "schemas/dataset.h"
+#include "tests/support/run_insitu.h"
 #include "schemas/mesh_io.h"
 #include "schemas/png_io.h"
 #include "schemas/scene.h"
@@ -29,21 +30,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Outcome {
-  int status = -1;
-  std::string output;
-};
-
-Outcome run(const std::string& args) {
-  const std::string command = std::string(INSITU_BINARY) + " " + args + " 2>&1";
-  Outcome outcome;
-  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(command.c_str(), "r"), pclose);
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe.get())) outcome.output += buffer.data();
-  const int raw = pclose(pipe.release());
-  outcome.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return outcome;
-}
+using testing::Outcome;
+const auto run = testing::run_insitu;
 
 const char* const kOutputs[] = {"model.ply", "mesh.ply", "workspace.bt", "report.json", "trace.json"};
 
