@@ -8,9 +8,14 @@
 #include <gtest/gtest.h>
 
 #include "schemas/error.h"
+#include "tests/support/shapes.h"
 
 namespace insitu {
 namespace {
+
+using testing::box;
+using testing::cylinder;
+using testing::sphere;
 
 // UR5e numbers (schemas/robot_presets.cpp) used to place shapes by hand.
 constexpr double kD1 = 0.1625, kA2 = 0.425, kA3 = 0.3922, kD4 = 0.1333;
@@ -31,28 +36,6 @@ Scene ur5e_scene() {
   return scene;
 }
 
-Shape box(const Eigen::Vector3d& size, const Eigen::Vector3d& centre) {
-  Shape s;
-  s.kind = Shape::Kind::kBox;
-  s.box_size_m = size;
-  s.X_WO.translation() = centre;
-  return s;
-}
-Shape sphere(double radius, const Eigen::Vector3d& centre) {
-  Shape s;
-  s.kind = Shape::Kind::kSphere;
-  s.radius_m = radius;
-  s.X_WO.translation() = centre;
-  return s;
-}
-Shape cylinder(double radius, double height, const Eigen::Vector3d& centre) {
-  Shape s;
-  s.kind = Shape::Kind::kCylinder;
-  s.radius_m = radius;
-  s.height_m = height;
-  s.X_WO.translation() = centre;
-  return s;
-}
 
 // A box beside the upper arm, on +x, spanning z in [0.25, 0.45] (within the upper arm's axis
 // and away from the forearm and the shoulder housing), face at x = face_x.

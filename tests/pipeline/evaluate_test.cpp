@@ -14,35 +14,18 @@
 
 #include "schemas/mesh_io.h"
 #include "schemas/scene.h"
+#include "tests/support/shapes.h"
 
 namespace insitu {
 namespace {
 
+using testing::box;
+using testing::cylinder;
+using testing::sphere;
+
 constexpr double kOnSurfaceM = 1e-9;      // samples are computed in double
 constexpr double kFloatRoundingM = 1e-6;  // model points are float (~6e-8 m at 1 m)
 
-Shape box(const Eigen::Vector3d& size, const Eigen::Vector3d& center) {
-  Shape s;
-  s.kind = Shape::Kind::kBox;
-  s.box_size_m = size;
-  s.X_WO.translation() = center;
-  return s;
-}
-Shape sphere(double r, const Eigen::Vector3d& center) {
-  Shape s;
-  s.kind = Shape::Kind::kSphere;
-  s.radius_m = r;
-  s.X_WO.translation() = center;
-  return s;
-}
-Shape cylinder(double r, double h, const Pose& X_WO) {
-  Shape s;
-  s.kind = Shape::Kind::kCylinder;
-  s.radius_m = r;
-  s.height_m = h;
-  s.X_WO = X_WO;
-  return s;
-}
 
 Scene empty_scene() {
   Scene scene;

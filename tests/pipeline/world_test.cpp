@@ -10,34 +10,17 @@
 #include <gtest/gtest.h>
 
 #include "schemas/error.h"
+#include "tests/support/shapes.h"
 
 namespace insitu {
 namespace {
 
+using testing::box;
+using testing::cylinder;
+using testing::sphere;
+
 constexpr double kExactM = 1e-9;  // double-precision refinement: well below a micrometre
 
-Shape box(const Eigen::Vector3d& size, const Pose& X_WO = Pose::Identity()) {
-  Shape s;
-  s.kind = Shape::Kind::kBox;
-  s.box_size_m = size;
-  s.X_WO = X_WO;
-  return s;
-}
-Shape sphere(double r, const Eigen::Vector3d& c) {
-  Shape s;
-  s.kind = Shape::Kind::kSphere;
-  s.radius_m = r;
-  s.X_WO.translation() = c;
-  return s;
-}
-Shape cylinder(double r, double h, const Pose& X_WO) {
-  Shape s;
-  s.kind = Shape::Kind::kCylinder;
-  s.radius_m = r;
-  s.height_m = h;
-  s.X_WO = X_WO;
-  return s;
-}
 Pose translation(double x, double y, double z) {
   Pose X = Pose::Identity();
   X.translation() << x, y, z;
