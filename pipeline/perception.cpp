@@ -41,6 +41,12 @@ PerceptionStep Perception::add(const Scan& scan) {
   return step;
 }
 
+void Perception::describe(const PerceptionStep& step, ScanRecord* record) const {
+  record->registration = to_string(step.registration.status);
+  record->targets = static_cast<int>(targets().size());
+  record->model_points = static_cast<int>(model().size());
+}
+
 RunResult Perception::mesh() { return scheduler_.run(*mesh_graph_, buffers_); }
 
 }  // namespace insitu

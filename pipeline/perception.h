@@ -14,6 +14,7 @@
 
 #include "kernels/parallel.h"
 #include "pipeline/dag.h"
+#include "pipeline/report.h"
 #include "pipeline/scheduler.h"
 #include "schemas/point_set.h"
 #include "schemas/scan.h"
@@ -45,6 +46,8 @@ class Perception {
 
   /// Registers `scan` to the model, then updates the map, the model and the targets.
   PerceptionStep add(const Scan& scan);
+  /// Fills a scan's report entry from the last add(): registration status, targets, model size.
+  void describe(const PerceptionStep& step, ScanRecord* record) const;
   /// Meshes the current model (the "mesh" stage).
   RunResult mesh();
 

@@ -38,23 +38,18 @@ RunReport run_process(const ProcessOptions& options) {
     record.kind = scan.index == 0 ? ScanKind::kInitial : ScanKind::kModeling;
     record.joint_rad = scan.joint_rad;
     record.X_WS = scan.X_WS;
-    record.targets = static_cast<int>(perception.targets().size());
-    record.model_points = static_cast<int>(perception.model().size());
-    record.registration = to_string(step.registration.status);
-    for (const RunResult& run : step.runs) {
-      trace.add_run(run, scan.index, "process");
-      for (const StageTiming& t : run.timings) record.stage_ms[t.name] += t.wall_ms;
-    }
+    perception.describe(step, &record);
+    for (const RunResult& run : step.runs) trace.add_run(run, scan.index, "process", record.stage_ms);
     if (!options.quiet)
       std::cerr << "insitu process: scan " << scan.index + 1 << "/" << scans.size() << ": "
                 << record.model_points << " model points, " << record.targets << " targets, "
                 << record.registration << "\n";
     report.scans.push_back(std::move(record));
   }
-  const RunResult meshing = perception.mesh();
-  trace.add_run(meshing, static_cast<int>(scans.size()), "mesh");
-  if (!report.scans.empty())
-    for (const StageTiming& t : meshing.timings) report.scans.back().stage_ms[t.name] += t.wall_ms;
+  // The mesh is made once, after the last scan, and its time counted in that scan's entry.
+  std::map<std::string, double> mesh_ms;
+  trace.add_run(perception.mesh(), static_cast<int>(scans.size()), "mesh",
+                report.scans.empty() ? mesh_ms : report.scans.back().stage_ms);
 
   report.termination = Termination::kMaxScans;
   report.termination_detail = "every scan of the dataset was processed";

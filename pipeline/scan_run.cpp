@@ -55,7 +55,6 @@ RunReport run_scan(const ScanOptions& options) {
   // The initial scan, at the home configuration (an empty path: the arm does not move).
   TraceRecorder trace;
   const RunResult initial = scheduler.run(graph, buffers);
-  trace.add_run(initial, 0, "initial");
   const Scan& taken = buffers.get<Scan>("scan");
   ScanRecord record_entry;
   record_entry.index = taken.index;
@@ -63,22 +62,15 @@ RunReport run_scan(const ScanOptions& options) {
   record_entry.joint_rad = taken.joint_rad;
   record_entry.X_WS = taken.X_WS;
   record_entry.path_length_rad = buffers.get<MotionResult>("motion").path_length_rad;
-  for (const StageTiming& t : initial.timings) record_entry.stage_ms[t.name] = t.wall_ms;
+  trace.add_run(initial, 0, "initial", record_entry.stage_ms);
 
   // Perception of the scan: the same code `process` runs on the recorded dataset.
   Perception perception(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot,
                         Parallelism{options.threads});
   const PerceptionStep step = perception.add(as_recorded(taken, dataset.dataset().range_scale_m));
-  for (const RunResult& run : step.runs) {
-    trace.add_run(run, 0, "initial");
-    for (const StageTiming& t : run.timings) record_entry.stage_ms[t.name] += t.wall_ms;
-  }
-  const RunResult meshing = perception.mesh();
-  trace.add_run(meshing, 0, "initial");
-  for (const StageTiming& t : meshing.timings) record_entry.stage_ms[t.name] += t.wall_ms;
-  record_entry.registration = to_string(step.registration.status);
-  record_entry.targets = static_cast<int>(perception.targets().size());
-  record_entry.model_points = static_cast<int>(perception.model().size());
+  for (const RunResult& run : step.runs) trace.add_run(run, 0, "initial", record_entry.stage_ms);
+  trace.add_run(perception.mesh(), 0, "initial", record_entry.stage_ms);
+  perception.describe(step, &record_entry);
   if (!scene.objects.empty()) {
     ModelEvaluator evaluator(scene, executor.world(), EvaluateConfig{}, Parallelism{options.threads});
     record_entry.coverage = evaluator.evaluate(perception.model()).coverage;

@@ -19,6 +19,12 @@ void TraceRecorder::add_run(const RunResult& run, int iteration, const std::stri
   }
 }
 
+void TraceRecorder::add_run(const RunResult& run, int iteration, const std::string& phase,
+                            std::map<std::string, double>& stage_ms) {
+  add_run(run, iteration, phase);
+  for (const StageTiming& t : run.timings) stage_ms[t.name] += t.wall_ms;
+}
+
 nlohmann::json TraceRecorder::to_json() const {
   nlohmann::json events = nlohmann::json::array();
   events.push_back({{"name", "process_name"}, {"ph", "M"}, {"pid", 1}, {"args", {{"name", "insitu"}}}});

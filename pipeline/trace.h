@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,9 @@ class TraceRecorder {
 
   /// Adds the stages of one Scheduler::run(), placed on the recorder's time line.
   void add_run(const RunResult& run, int iteration, const std::string& phase);
+  /// Same, and adds each stage's wall time to `stage_ms` (report.json's per-scan stage_ms).
+  void add_run(const RunResult& run, int iteration, const std::string& phase,
+               std::map<std::string, double>& stage_ms);
 
   std::size_t size() const { return events_.size(); }
   nlohmann::json to_json() const;
