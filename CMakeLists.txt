@@ -33,6 +33,7 @@ find_package(fcl REQUIRED)
 find_package(Threads REQUIRED)
 find_package(octomap REQUIRED)
 find_package(Ceres REQUIRED)
+find_package(ompl REQUIRED)           # SBIC-PRM (stages/): state space, sampler, nearest neighbours
 find_package(CGAL REQUIRED)           # header-only; stages/mesh_reconstruction.cpp alone includes it
 # PCL is a peer for tests and benchmarks only (normals, ICP); insitu itself does not use it.
 if(BUILD_TESTING OR INSITU_BUILD_BENCHMARKS)
