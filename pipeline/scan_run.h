@@ -18,6 +18,10 @@ struct ScanOptions {
   std::uint64_t seed = 1;
   int threads = 2;
   bool quiet = false;
+  /// --executor: a driver command (run with /bin/sh -c, pipeline/external_executor.h) that
+  /// moves the arm and takes the scans; empty: the built-in simulator.
+  std::string executor_command;
+  double executor_timeout_s = 30.0;  ///< --executor-timeout-s: per request to the driver
 };
 
 /// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.

@@ -12,6 +12,7 @@
 #include "pipeline/scan_run.h"
 #include "pipeline/scheduler.h"
 #include "pipeline/sim/evaluate.h"
+#include "pipeline/sim_driver.h"
 #include "schemas/mesh_io.h"
 #include "schemas/scene.h"
 #include "schemas/error.h"
@@ -53,6 +54,14 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1, 256));
   scan_cmd->add_flag("--quiet", scan.quiet, "No progress output");
+  scan_cmd->add_option("--executor", scan.executor_command,
+                       "Driver command (run with /bin/sh -c) that moves the arm and takes the "
+                       "scans, speaking schemas/executor_protocol.schema.json on stdin/stdout; "
+                       "default: the built-in simulator");
+  scan_cmd->add_option("--executor-timeout-s", scan.executor_timeout_s,
+                       "Seconds the driver may take to answer one request")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
 
   insitu::ProcessOptions process;
   process.threads = default_threads();
@@ -79,6 +88,17 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
 
+  insitu::SimDriverOptions sim_driver;
+  CLI::App* sim_driver_cmd = app.add_subcommand(
+      "sim-driver",
+      "Serve a scene's simulated arm and scanner over the external executor protocol on "
+      "stdin/stdout (the reference driver for scan --executor).");
+  sim_driver_cmd->add_option("scene", sim_driver.scene_file, "Scene file (JSON, contract section 2)")
+      ->required();
+  sim_driver_cmd->add_option("--seed", sim_driver.seed, "Seed of the simulator")->capture_default_str();
+  sim_driver_cmd->add_option("--scan-dir", sim_driver.scan_dir,
+                             "Folder for the scan PNGs (default: a temporary folder, removed at exit)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -99,6 +119,7 @@ int main(int argc, char** argv) {
         std::cerr << "insitu process: " << report.scans.size() << " scan(s); wrote "
                   << process.out_dir.string() << "\n";
     }
+    if (sim_driver_cmd->parsed()) return insitu::run_sim_driver(sim_driver, std::cin, std::cout);
     if (scan_cmd->parsed()) {
       const insitu::RunReport report = insitu::run_scan(scan);
       if (!scan.quiet)
