@@ -1,0 +1,236 @@
+// The modeling-NBV vote kernel (kernels/view_votes.h) on a real map and real targets, beside the
+// brute-force reference, in the same program.
+//
+// Input: the bundled chair scene (datasets/scenes/chair.json) after its initial scan, as `insitu
+// scan` perceives it: SimExecutor's scan from the home configuration (seed 1), then Perception
+// (register, map update, integrate, targets). That gives the real workspace map (2.3 x 2.2 x
+// 1.62 m at 2 cm, ~1M voxels) and ~3000 real targets; subsets of 500 / 1000 / 2000 are seeded
+// random draws. The view space is ViewSpace::for_object(object_bbox, scanner): 4 spheres of
+// 0.73 .. 1.03 m around the chair's box, the scanner's 45 degree FOV and 70 degree breakdown angle.
+//
+//  - BM_Votes/threads/targets: ViewVoter::vote() (the whole call: occluder summary of the map,
+//    every target's cap, occlusion walks, the votes, the full 16.8 MB tensor written; the
+//    orientation pattern table, built on a voter's first call, is built before timing).
+//    targets 0 = all. Counters: targets, cap_pairs, visible_pairs, ms (mean per call).
+//  - BM_Reference: the direct test of every (viewpoint, target) on 20 targets, once. Counter
+//    ms_per_target, and ratio = its time per target / the kernel's at 1 thread with 2000 targets.
+//  - BM_Speedup: 1 and 2 threads alternately on 2000 targets, so both see the same machine load;
+//    counter speedup = median 1-thread time / median 2-thread time.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "kernels/view_votes.h"
+#include "pipeline/perception.h"
+#include "pipeline/sim/sim_executor.h"
+#include "schemas/dataset.h"
+#include "schemas/scene.h"
+#include "schemas/view_tensor.h"
+
+namespace insitu {
+namespace {
+
+struct Fixture {
+  Scene scene;
+  VoxelGrid map;
+  TargetSet all;
+  ViewSpace space;
+  ViewVoteConfig config;
+};
+
+Fixture& fixture() {
+  static Fixture f = [] {
+    Fixture out;
+    out.scene = load_scene(std::string(INSITU_DATASETS_DIR) + "/scenes/chair.json");
+    SimExecutor executor(out.scene, 1);
+    const Scan scan = executor.scan(0);
+    Perception perception(out.scene.scanner, out.scene.workspace, out.scene.object_bbox,
+                          &out.scene.robot, Parallelism{2});
+    perception.add(as_recorded(scan, 0.0001));
+    out.map = perception.map();
+    out.all = perception.targets();
+    out.space = ViewSpace::for_object(out.scene.object_bbox, out.scene.scanner);
+    out.config = ViewVoteConfig::for_scanner(out.scene.scanner);
+    return out;
+  }();
+  return f;
+}
+
+// A seeded random subset of n targets (all of them for n = 0 or n >= size).
+TargetSet subset(const TargetSet& all, std::size_t n) {
+  if (n == 0 || n >= all.size()) return all;
+  std::vector<std::size_t> order(all.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::mt19937_64 rng(7);
+  std::shuffle(order.begin(), order.end(), rng);
+  order.resize(n);
+  std::sort(order.begin(), order.end());  // keep the targets' own (spatially coherent) order
+  TargetSet out;
+  for (std::size_t i : order) out.push_back_from(all, i);
+  return out;
+}
+
+double ms_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+void BM_Votes(benchmark::State& state) {
+  Fixture& f = fixture();
+  const TargetSet targets = subset(f.all, static_cast<std::size_t>(state.range(1)));
+  ViewVoter voter(Parallelism{static_cast<int>(state.range(0))});
+  ViewTensor tensor(f.space.sphere_count());
+  ViewVoteStats stats = voter.vote(targets, f.map, f.space, f.config, &tensor);  // table, buffers
+  double total_ms = 0.0;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    stats = voter.vote(targets, f.map, f.space, f.config, &tensor);
+    total_ms += ms_since(start);
+    benchmark::DoNotOptimize(tensor.votes().data());
+  }
+  state.counters["targets"] = static_cast<double>(targets.size());
+  state.counters["cap_pairs"] = static_cast<double>(stats.cap_pairs);
+  state.counters["visible_pairs"] = static_cast<double>(stats.visible_pairs);
+  state.counters["ms"] = total_ms / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_Votes)
+    ->ArgNames({"threads", "targets"})
+    ->ArgsProduct({{1, 2}, {500, 1000, 2000, 0}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(1.0);
+
+// The brute-force reference (as in tests/kernels/view_votes_test.cpp): every viewpoint, every
+// target, a plain per-voxel Amanatides-Woo walk in world coordinates.
+bool reference_segment_clear(const VoxelGrid& map, bool unknown_occludes, const Eigen::Vector3d& a,
+                             const Eigen::Vector3d& b) {
+  const Eigen::Vector3d dir = b - a;
+  Eigen::Vector3i voxel = map.voxel_of(a);
+  const Eigen::Vector3i last = map.voxel_of(b);
+  const double res = map.resolution_m();
+  int step[3];
+  double t_max[3], t_delta[3];
+  for (int k = 0; k < 3; ++k) {
+    step[k] = dir[k] > 0 ? 1 : (dir[k] < 0 ? -1 : 0);
+    t_max[k] = step[k] == 0
+                   ? INFINITY
+                   : (map.origin_W()[k] + (voxel[k] + (step[k] > 0)) * res - a[k]) / dir[k];
+    t_delta[k] = step[k] == 0 ? INFINITY : res / std::abs(dir[k]);
+  }
+  for (;;) {
+    const std::uint8_t s = map.state(voxel);
+    if (s == VoxelGrid::kOccupied || (unknown_occludes && s == VoxelGrid::kUnknown)) return false;
+    if (voxel == last) return true;
+    int k = 0;
+    if (t_max[1] < t_max[k]) k = 1;
+    if (t_max[2] < t_max[k]) k = 2;
+    if (t_max[k] > 1.0) return true;
+    voxel[k] += step[k];
+    t_max[k] += t_delta[k];
+  }
+}
+
+std::vector<std::uint32_t> reference_votes(const TargetSet& targets, const VoxelGrid& map,
+                                           const ViewSpace& space, const ViewVoteConfig& config) {
+  std::vector<std::uint32_t> votes(space.size(), 0);
+  const double cos_b = std::cos(config.breakdown_angle_rad);
+  const double cos_f = std::cos(config.fov_rad / 2);
+  for (int s = 0; s < space.sphere_count(); ++s)
+    for (int ip = 0; ip < kViewBins; ++ip)
+      for (int jp = 0; jp < kViewBins; ++jp) {
+        const Eigen::Vector3d p = space.position_W(s, ip, jp);
+        const Eigen::Vector3i pv = map.voxel_of(p);
+        if (!map.contains(pv) || map.state(pv) == VoxelGrid::kOccupied) continue;
+        for (std::size_t i = 0; i < targets.size(); ++i) {
+          const Eigen::Vector3d tp =
+              targets.position_W().col(static_cast<Eigen::Index>(i)).cast<double>();
+          const Eigen::Vector3d n =
+              targets.normal_W().col(static_cast<Eigen::Index>(i)).cast<double>();
+          const Eigen::Vector3d d = p - tp;
+          const double L = d.norm();
+          if (n.dot(d) < cos_b * L || L < config.min_range_m || L > config.max_range_m) continue;
+          if (!reference_segment_clear(map, config.unknown_occludes,
+                                       tp + config.occlusion_start_m * (d / L), p))
+            continue;
+          const Eigen::Vector3d ray = tp - p;
+          for (int k = 0; k < kViewOrientations; ++k)
+            if (ViewSpace::axes_W().col(k).dot(ray) >= cos_f * L)
+              ++votes[ViewTensor::index(s, ip, jp, 0, 0) + static_cast<std::size_t>(k)];
+        }
+      }
+  return votes;
+}
+
+double kernel_ms(const TargetSet& targets, int threads, int repeats) {
+  Fixture& f = fixture();
+  ViewVoter voter(Parallelism{threads});
+  ViewTensor tensor(f.space.sphere_count());
+  std::vector<double> ms;
+  for (int r = 0; r < repeats; ++r) {
+    const auto start = std::chrono::steady_clock::now();
+    voter.vote(targets, f.map, f.space, f.config, &tensor);
+    ms.push_back(ms_since(start));
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+void BM_Reference(benchmark::State& state) {
+  Fixture& f = fixture();
+  const TargetSet targets = subset(f.all, 20);
+  std::vector<std::uint32_t> votes;
+  double ms = 0.0;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    votes = reference_votes(targets, f.map, f.space, f.config);
+    ms = ms_since(start);
+    benchmark::DoNotOptimize(votes.data());
+  }
+  // The kernel on the same 20 targets must agree exactly.
+  ViewVoter voter(Parallelism{2});
+  ViewTensor tensor(f.space.sphere_count());
+  voter.vote(targets, f.map, f.space, f.config, &tensor);
+  std::size_t differ = 0;
+  for (std::size_t k = 0; k < votes.size(); ++k) differ += votes[k] != tensor.votes()[k];
+  const TargetSet big = subset(f.all, 2000);
+  const double kernel_per_target = kernel_ms(big, 1, 5) / static_cast<double>(big.size());
+  state.counters["ms_per_target"] = ms / static_cast<double>(targets.size());
+  state.counters["kernel_ms_per_target"] = kernel_per_target;
+  state.counters["ratio"] = ms / static_cast<double>(targets.size()) / kernel_per_target;
+  state.counters["differing_counters"] = static_cast<double>(differ);
+}
+BENCHMARK(BM_Reference)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
+void BM_Speedup(benchmark::State& state) {
+  Fixture& f = fixture();
+  const TargetSet targets = subset(f.all, 2000);
+  ViewVoter one(Parallelism{1}), two(Parallelism{2});
+  ViewTensor tensor(f.space.sphere_count());
+  std::vector<double> ms1, ms2;
+  for (auto _ : state) {
+    auto start = std::chrono::steady_clock::now();
+    one.vote(targets, f.map, f.space, f.config, &tensor);
+    ms1.push_back(ms_since(start));
+    start = std::chrono::steady_clock::now();
+    two.vote(targets, f.map, f.space, f.config, &tensor);
+    ms2.push_back(ms_since(start));
+  }
+  std::sort(ms1.begin(), ms1.end());
+  std::sort(ms2.begin(), ms2.end());
+  state.counters["ms_1_thread"] = ms1[ms1.size() / 2];
+  state.counters["ms_2_threads"] = ms2[ms2.size() / 2];
+  state.counters["speedup"] = ms1[ms1.size() / 2] / ms2[ms2.size() / 2];
+}
+BENCHMARK(BM_Speedup)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+
+}  // namespace
+}  // namespace insitu
+
+BENCHMARK_MAIN();
