@@ -1,0 +1,86 @@
+#include "stages/nbv.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "schemas/target_set.h"
+#include "schemas/voxel_grid.h"
+
+namespace insitu {
+
+const char* to_string(PlanKind kind) {
+  switch (kind) {
+    case PlanKind::kNone: return "none";
+    case PlanKind::kModeling: return "modeling";
+    case PlanKind::kExploration: return "exploration";
+  }
+  return "?";
+}
+
+bool NbvConfig::is_valid(std::string* error) const {
+  for (double r : sphere_radii_m) {
+    if (!(std::isfinite(r) && r > 0)) {
+      *error = "sphere_radii_m: every radius must be finite and > 0";
+      return false;
+    }
+  }
+  if (!(min_fraction >= 0 && min_fraction < 1)) {
+    *error = "min_fraction must be in [0, 1)";
+    return false;
+  }
+  if (max_candidates < 1) {
+    *error = "max_candidates must be >= 1";
+    return false;
+  }
+  if (!(std::isfinite(occlusion_start_m) && occlusion_start_m >= 0)) {
+    *error = "occlusion_start_m must be finite and >= 0";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+NbvConfig checked(NbvConfig config) {
+  std::string error;
+  if (!config.is_valid(&error)) throw std::invalid_argument("NbvConfig: " + error);
+  return config;
+}
+
+ViewSpace make_space(const NbvConfig& config, const ScannerConfig& scanner, const Aabb& box) {
+  if (config.sphere_radii_m.empty()) return ViewSpace::for_object(box, scanner);
+  return ViewSpace(box.center(), config.sphere_radii_m);
+}
+
+}  // namespace
+
+NbvStage::NbvStage(const ScannerConfig& scanner, const Aabb& object_bbox, NbvConfig config,
+                   Parallelism parallelism)
+    : config_(checked(std::move(config))),
+      space_(make_space(config_, scanner, object_bbox)),
+      vote_config_(ViewVoteConfig::for_scanner(scanner)),
+      voter_(parallelism),
+      tensor_(space_.sphere_count()) {
+  vote_config_.unknown_occludes = config_.unknown_occludes;
+  vote_config_.occlusion_start_m = std::min(config_.occlusion_start_m, 0.9 * scanner.min_range_m);
+}
+
+void NbvStage::run(BufferStore& buffers) {
+  const auto& targets = buffers.get<TargetSet>("targets");
+  const auto& map = buffers.get<VoxelGrid>("map");
+  const auto& visited = buffers.get<VisitedViews>("visited_views").flat_indices;
+  auto& out = buffers.get<ViewCandidates>("views");
+
+  stats_ = voter_.vote(targets, map, space_, vote_config_, &tensor_);
+  // A viewpoint already scanned from is not offered again: the targets it still has votes
+  // from were not seen from there.
+  for (std::size_t flat : visited) tensor_.mutable_votes()[flat] = 0;
+  out.targets = targets.size();
+  out.best_votes = targets.empty() ? 0 : best_viewpoint(tensor_, space_).votes;
+  out.views = select_viewpoints(
+      tensor_, space_, targets.size(),
+      ViewSelectConfig{.min_fraction = config_.min_fraction, .max_count = config_.max_candidates});
+}
+
+}  // namespace insitu
