@@ -1,10 +1,17 @@
 #include "pipeline/perception.h"
 
+#include <array>
+#include <cmath>
+
+#include "kernels/arm_geometry.h"
+#include "kernels/arm_map_check.h"
+
 namespace insitu {
 
 Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
                        const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism)
-    : ingest_(scanner, object_bbox),
+    : scanner_(scanner),
+      ingest_(scanner, object_bbox),
       register_(),
       map_update_(scanner, robot ? *robot : RobotConfig{},
                   MapUpdateConfig{.filter_robot_body = robot != nullptr}, parallelism,
@@ -45,6 +52,49 @@ void Perception::describe(const PerceptionStep& step, ScanRecord* record) const 
   record->registration = to_string(step.registration.status);
   record->targets = static_cast<int>(targets().size());
   record->model_points = static_cast<int>(model().size());
+}
+
+std::size_t Perception::assume_body_free(const RobotConfig& robot, const Pose& X_FS,
+                                         const std::vector<JointVector>& q_rad,
+                                         double margin_m) {
+  std::array<Capsule, kNumArmCapsules> capsules;
+  std::size_t changed = 0;
+  for (const JointVector& q : q_rad) {
+    arm_capsules(robot, X_FS, q, capsules.data());
+    changed += free_body_region(&buffers_.get<VoxelGrid>("map"), capsules.data(), margin_m);
+  }
+  return changed;
+}
+
+std::size_t Perception::assume_free(
+    const std::vector<std::array<Capsule, kNumArmCapsules>>& bodies, double margin_m) {
+  std::size_t changed = 0;
+  for (const auto& body : bodies)
+    changed += free_body_region(&buffers_.get<VoxelGrid>("map"), body.data(), margin_m);
+  return changed;
+}
+
+std::size_t Perception::count_attempts(const Pose& X_WS, int scan_index) {
+  TargetSet& targets = buffers_.get<TargetSet>("targets");
+  const Eigen::Vector3d origin_W = X_WS.translation();
+  const Eigen::Vector3d axis_W = X_WS.linear().col(2);
+  const double cos_half_fov = std::cos(0.5 * scanner_.fov_rad);
+  const double cos_breakdown = std::cos(scanner_.breakdown_angle_rad);
+  std::size_t counted = 0;
+  for (std::size_t i = 0; i < targets.size(); ++i) {
+    if (targets.scan_index()[i] == scan_index) continue;
+    const auto c = static_cast<Eigen::Index>(i);
+    const Eigen::Vector3d to_target = targets.position_W().col(c).cast<double>() - origin_W;
+    const double range = to_target.norm();
+    if (!(range >= scanner_.min_range_m && range <= scanner_.max_range_m)) continue;
+    const Eigen::Vector3d ray = to_target / range;
+    if (ray.dot(axis_W) < cos_half_fov) continue;
+    if (-ray.dot(targets.normal_W().col(c).cast<double>()) < cos_breakdown) continue;
+    std::uint8_t& attempts = targets.mutable_attempts()[i];
+    if (attempts < 255) ++attempts;
+    ++counted;
+  }
+  return counted;
 }
 
 RunResult Perception::mesh() { return scheduler_.run(*mesh_graph_, buffers_); }

@@ -9,9 +9,11 @@
 ///   2. map_update, integrate -> targets           (inputs: scan, registration)
 /// and, when asked, mesh (input: model).
 
+#include <array>
 #include <memory>
 #include <vector>
 
+#include "kernels/arm_geometry.h"
 #include "kernels/parallel.h"
 #include "pipeline/dag.h"
 #include "pipeline/report.h"
@@ -48,6 +50,21 @@ class Perception {
   PerceptionStep add(const Scan& scan);
   /// Fills a scan's report entry from the last add(): registration status, targets, model size.
   void describe(const PerceptionStep& step, ScanRecord* record) const;
+  /// Marks the unknown voxels the arm's body meets at each of q_rad (capsules inflated by margin_m) as
+  /// free: the paper's small initial free region around the home configuration (section 4.3),
+  /// true because the arm stands there. Returns how many voxels changed.
+  std::size_t assume_body_free(const RobotConfig& robot, const Pose& X_FS,
+                               const std::vector<JointVector>& q_rad, double margin_m);
+  /// The same for bodies given as capsule sets (kNumArmCapsules each, ArmCapsule order; a
+  /// capsule with radius + margin < 0 is empty).
+  std::size_t assume_free(const std::vector<std::array<Capsule, kNumArmCapsules>>& bodies,
+                          double margin_m);
+  /// After a modeling scan from X_WS: every target still in the set that lies in the scanner's
+  /// field-of-view cone, within its range and facing it within the breakdown angle has one
+  /// more attempt (TargetSet::attempts): the view was meant to see it, and it is still there.
+  /// The targets that scan `scan_index` made itself are left out. Returns how many targets
+  /// that concerned.
+  std::size_t count_attempts(const Pose& X_WS, int scan_index);
   /// Meshes the current model (the "mesh" stage).
   RunResult mesh();
 
@@ -59,6 +76,7 @@ class Perception {
   const Pose& registered_X_WS() const { return buffers_.get<ScanRegistration>("registration").X_WS; }
 
  private:
+  ScannerConfig scanner_;
   IngestStage ingest_;
   RegisterStage register_;
   MapUpdateStage map_update_;

@@ -1,5 +1,7 @@
 #include "pipeline/report.h"
 
+#include <algorithm>
+
 #include "schemas/atomic_file.h"
 
 namespace insitu {
@@ -26,6 +28,8 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   using json = nlohmann::ordered_json;
   json scans = json::array();
   double total_path_rad = 0.0;
+  int modeling = 0;
+  int exploration = 0;
   for (const ScanRecord& s : report.scans) {
     json joint_deg = json::array();
     for (double q : s.joint_rad) joint_deg.push_back(rad_to_deg(q));
@@ -41,8 +45,22 @@ nlohmann::ordered_json to_json(const RunReport& report) {
                    {"stage_ms", s.stage_ms}};
     if (s.coverage) record["coverage"] = *s.coverage;
     if (!s.registration.empty()) record["registration"] = s.registration;
+    if (s.view_votes) record["view_votes"] = *s.view_votes;
+    if (s.view_targets) record["view_targets"] = *s.view_targets;
+    if (s.exploration_gain) record["exploration_gain"] = *s.exploration_gain;
     scans.push_back(std::move(record));
     total_path_rad += s.path_length_rad;
+    modeling += s.kind == ScanKind::kModeling ? 1 : 0;
+    exploration += s.kind == ScanKind::kExploration ? 1 : 0;
+  }
+  json compute = json::object();
+  if (!report.compute_ms.empty()) {
+    std::vector<double> sorted = report.compute_ms;
+    std::sort(sorted.begin(), sorted.end());
+    const std::size_t n = sorted.size();
+    compute = {{"iterations", n},
+               {"median_ms", n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2])},
+               {"max_ms", sorted.back()}};
   }
   return {{"scene", report.scene},
           {"planner", report.planner},
@@ -52,11 +70,15 @@ nlohmann::ordered_json to_json(const RunReport& report) {
           {"scans", scans},
           {"safety",
            {{"collisions", report.safety.collisions},
-            {"min_clearance_m", report.safety.min_clearance_m}}},
+            {"min_clearance_m", report.safety.min_clearance_m},
+            {"checked_configurations", report.checked_configurations}}},
           {"totals",
            {{"scans", report.scans.size()},
+            {"modeling_scans", modeling},
+            {"exploration_scans", exploration},
             {"wall_s", report.wall_s},
-            {"path_length_rad", total_path_rad}}}};
+            {"path_length_rad", total_path_rad},
+            {"compute", compute}}}};
 }
 
 void write_report(const std::filesystem::path& file, const RunReport& report) {

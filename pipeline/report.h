@@ -32,6 +32,11 @@ struct ScanRecord {
   int model_points = 0;                ///< object model size after this scan
   std::optional<double> coverage;      ///< where the scene has ground truth
   std::string registration;            ///< RegisterStatus of the scan ("" where not registered)
+  /// Why this view was chosen: for a modeling scan, the target patches its viewpoint was voted
+  /// for by (and the target count at the time); for an exploration scan, its expected gain.
+  std::optional<int> view_votes;
+  std::optional<int> view_targets;
+  std::optional<double> exploration_gain;
   std::map<std::string, double> stage_ms;  ///< contract §4 stage names
 };
 
@@ -49,7 +54,11 @@ struct RunReport {
   std::string termination_detail;   ///< a sentence saying why the run ended
   std::vector<ScanRecord> scans;
   SafetyReport safety;
+  int checked_configurations = 0;   ///< how many configurations the safety figures rest on
   double wall_s = 0.0;
+  /// Per-iteration compute (every stage but scan, move and record), ms, one entry per iteration
+  /// that planned (for the report's compute summary).
+  std::vector<double> compute_ms;
 };
 
 nlohmann::ordered_json to_json(const RunReport& report);

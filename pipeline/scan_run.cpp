@@ -1,11 +1,21 @@
 #include "pipeline/scan_run.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <cstdio>
+#include <memory>
+#include <optional>
 #include <system_error>
 
 #include "pipeline/dag.h"
+#include "pipeline/external_executor.h"
 #include "pipeline/perception.h"
+#include "pipeline/planning.h"
 #include "pipeline/scheduler.h"
+#include "pipeline/sim/clearance.h"
 #include "pipeline/sim/evaluate.h"
 #include "pipeline/sim/sim_executor.h"
 #include "pipeline/trace.h"
@@ -13,6 +23,7 @@
 #include "schemas/mesh_io.h"
 #include "schemas/scene.h"
 #include "stages/executor_stages.h"
+#include "stages/path_search.h"
 #include "stages/record_stage.h"
 
 namespace insitu {
@@ -27,69 +38,237 @@ std::filesystem::path prepare_out_dir(const std::filesystem::path& out_dir) {
   return out_dir;
 }
 
+/// Safety along paths an external executor ran: the commanded path against the true scene, at
+/// the same resolution the simulator checks its own motion (contract §4).
+class PathSafety {
+ public:
+  explicit PathSafety(const Scene& scene) : clearance_(scene) {}
+  void add(const std::vector<JointVector>& path_rad) {
+    for_each_path_step(path_rad, kStepRad, [&](const JointVector& q) {
+      const double d = clearance_.min_distance_m(q);
+      safety_.min_clearance_m = std::min(safety_.min_clearance_m, d);
+      safety_.collisions += d <= 0 ? 1 : 0;
+      ++safety_.checked_configurations;
+      return true;
+    });
+  }
+  const SimSafety& safety() const { return safety_; }
+
+ private:
+  static constexpr double kStepRad = kPi / 180.0;
+  TrueClearance clearance_;
+  SimSafety safety_;
+};
+
+double compute_ms(const std::map<std::string, double>& stage_ms) {
+  double total = 0;
+  for (const auto& [name, ms] : stage_ms)
+    if (name != "scan" && name != "move") total += ms;
+  return total;
+}
+
 }  // namespace
 
 RunReport run_scan(const ScanOptions& options) {
   const auto started = std::chrono::steady_clock::now();
   const Scene scene = load_scene(options.scene_file);
-  SimExecutor executor(scene, options.seed);
+  if (options.max_scans < 1) throw InputError("--max-scans", "--max-scans", "must be at least 1");
+  const Parallelism parallelism{options.threads};
+
+  std::unique_ptr<SimExecutor> sim;
+  std::unique_ptr<ExternalExecutor> external;
+  std::optional<World> own_world;
+  std::optional<PathSafety> path_safety;
+  Executor* executor = nullptr;
+  if (options.executor_command.empty()) {
+    sim = std::make_unique<SimExecutor>(scene, options.seed);
+    executor = sim.get();
+  } else {
+    external = std::make_unique<ExternalExecutor>(
+        options.executor_command, scene.scanner,
+        ExternalExecutorConfig{.timeout_s = options.executor_timeout_s});
+    executor = external.get();
+    if (!scene.objects.empty() || !scene.obstacles.empty()) path_safety.emplace(scene);
+  }
   const std::filesystem::path out_dir = prepare_out_dir(options.out_dir);
   DatasetWriter dataset(out_dir / "dataset", scene.scanner, scene.workspace, scene.object_bbox);
 
-  MoveStage move(executor);
-  ScanStage scan(executor);
+  MoveStage move(*executor);
+  ScanStage scan(*executor);
   RecordStage record(dataset);
-  const StageGraph graph({&move, &scan, &record}, {"path"});
+  // Move first, then scan and record: a motion that fails (a protective stop) ends the run
+  // before a scan is taken where the arm happened to stop.
+  const StageGraph move_graph({&move}, {"path"});
+  const StageGraph scan_graph({&scan, &record}, {"motion"});
   BufferStore buffers;
   buffers.emplace<PlannedPath>("path");
   buffers.emplace<MotionResult>("motion");
   buffers.emplace<Scan>("scan");
   buffers.emplace<RecordedScans>("recorded");
-  Scheduler scheduler(Parallelism{options.threads});
+  Scheduler scheduler(parallelism);
+
+  Perception perception(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot,
+                        parallelism);
+  PlanningConfig planning_config;
+  planning_config.seed = options.seed;
+  Planning planning(scene, planning_config, parallelism);
+  std::optional<ModelEvaluator> evaluator;
+  if (!scene.objects.empty()) {
+    const World& world = sim ? sim->world() : own_world.emplace(scene);
+    evaluator.emplace(scene, world, EvaluateConfig{}, parallelism);
+  }
 
   RunReport report;
   report.scene = scene.name;
   report.planner = options.planner;
   report.seed = options.seed;
-
-  // The initial scan, at the home configuration (an empty path: the arm does not move).
   TraceRecorder trace;
-  const RunResult initial = scheduler.run(graph, buffers);
-  const Scan& taken = buffers.get<Scan>("scan");
-  ScanRecord record_entry;
-  record_entry.index = taken.index;
-  record_entry.kind = ScanKind::kInitial;
-  record_entry.joint_rad = taken.joint_rad;
-  record_entry.X_WS = taken.X_WS;
-  record_entry.path_length_rad = buffers.get<MotionResult>("motion").path_length_rad;
-  trace.add_run(initial, 0, "initial", record_entry.stage_ms);
 
-  // Perception of the scan: the same code `process` runs on the recorded dataset.
-  Perception perception(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot,
-                        Parallelism{options.threads});
-  const PerceptionStep step = perception.add(as_recorded(taken, dataset.dataset().range_scale_m));
-  for (const RunResult& run : step.runs) trace.add_run(run, 0, "initial", record_entry.stage_ms);
-  trace.add_run(perception.mesh(), 0, "initial", record_entry.stage_ms);
-  perception.describe(step, &record_entry);
-  if (!scene.objects.empty()) {
-    ModelEvaluator evaluator(scene, executor.world(), EvaluateConfig{}, Parallelism{options.threads});
-    record_entry.coverage = evaluator.evaluate(perception.model()).coverage;
+  // The robot starts with a small free region around its home configuration (section 4.3):
+  // the voxels its own body fills, with the planners' safety margin.
+  RobotState robot{executor->reported_configuration(), -1};
+  perception.assume_body_free(
+      scene.robot, scene.scanner.X_FS,
+      home_region_configs(scene.robot, robot.q_rad, planning_config.home_region_arm_rad,
+                          planning_config.home_region_wrist_rad),
+      planning_config.margin_m);
+  perception.assume_free(base_region_bodies(scene.robot, scene.scanner.X_FS,
+                                            planning_config.base_region_upper_arm_m),
+                         planning_config.margin_m);
+
+  auto write_outputs = [&] {
+    report.safety.collisions = sim ? sim->safety().collisions
+                                   : (path_safety ? path_safety->safety().collisions : 0);
+    report.safety.min_clearance_m =
+        sim ? sim->safety().min_clearance_m
+            : (path_safety ? path_safety->safety().min_clearance_m
+                           : std::numeric_limits<double>::infinity());
+    report.checked_configurations =
+        sim ? sim->safety().checked_configurations
+            : (path_safety ? path_safety->safety().checked_configurations : 0);
+    const RunResult meshed = perception.mesh();
+    if (!report.scans.empty())
+      trace.add_run(meshed, report.scans.back().index, "final", report.scans.back().stage_ms);
+    report.wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    write_ply_points(out_dir / "model.ply", perception.model());
+    write_ply_mesh(out_dir / "mesh.ply", perception.mesh_result().mesh);
+    write_octomap_bt(perception.map(), out_dir / "workspace.bt");
+    trace.write(out_dir / "trace.json");
+    write_report(out_dir / "report.json", report);
+  };
+
+  // One scan: move along `path` (empty: stay), scan, record, perceive; its report entry.
+  // Returns nothing when the motion failed.
+  auto acquire = [&](const std::vector<JointVector>& path, ScanKind kind,
+                     std::map<std::string, double> planning_ms) -> std::optional<ScanRecord> {
+    const int index = static_cast<int>(report.scans.size());
+    const char* phase = to_string(kind);
+    buffers.get<PlannedPath>("path").waypoints_rad = path;
+    const RunResult moved = scheduler.run(move_graph, buffers);
+    if (path_safety) path_safety->add(path);
+    if (!buffers.get<MotionResult>("motion")) {
+      trace.add_run(moved, index, phase);
+      return std::nullopt;
+    }
+    const RunResult acquired = scheduler.run(scan_graph, buffers);
+    const Scan& taken = buffers.get<Scan>("scan");
+    const MotionResult& motion = buffers.get<MotionResult>("motion");
+    ScanRecord entry;
+    entry.index = taken.index;
+    entry.kind = kind;
+    entry.joint_rad = taken.joint_rad;
+    entry.X_WS = taken.X_WS;
+    entry.path_length_rad = motion.path_length_rad;
+    entry.stage_ms = std::move(planning_ms);
+    trace.add_run(moved, index, phase, entry.stage_ms);
+    trace.add_run(acquired, index, phase, entry.stage_ms);
+    const PerceptionStep step =
+        perception.add(as_recorded(taken, dataset.dataset().range_scale_m));
+    for (const RunResult& run : step.runs) trace.add_run(run, index, phase, entry.stage_ms);
+    perception.describe(step, &entry);
+    if (evaluator) entry.coverage = evaluator->evaluate(perception.model()).coverage;
+    return entry;
+  };
+
+  try {
+    // The initial scan, at the home configuration (an empty path: the arm does not move).
+    report.scans.push_back(*acquire({}, ScanKind::kInitial, {}));
+    report.compute_ms.push_back(compute_ms(report.scans.back().stage_ms));
+    const auto complete_targets = static_cast<std::size_t>(std::max(0, options.complete_targets));
+    while (true) {
+      const std::size_t targets = planning.active_targets(perception.targets());
+      const std::size_t given_up = perception.targets().size() - targets;
+      if (targets <= complete_targets) {
+        report.termination = Termination::kComplete;
+        report.termination_detail =
+            (targets == 0 ? std::string("no target is left to plan for")
+                          : std::to_string(targets) + " targets are left to plan for (at most " +
+                                std::to_string(complete_targets) + ", --complete-targets)") +
+            (given_up == 0 ? std::string()
+                           : ", besides " + std::to_string(given_up) +
+                                 " that the views aimed at them could not see");
+        break;
+      }
+      if (static_cast<int>(report.scans.size()) >= options.max_scans) {
+        report.termination = Termination::kMaxScans;
+        report.termination_detail = "took --max-scans " + std::to_string(options.max_scans) +
+                                    " scans with " + std::to_string(targets) + " targets left";
+        break;
+      }
+      robot.q_rad = executor->reported_configuration();
+      const int iteration = static_cast<int>(report.scans.size());
+      const PlanStep step = planning.plan(perception.map(), perception.targets(), robot);
+      std::map<std::string, double> planning_ms;
+      trace.add_run(step.run, iteration, "planning", planning_ms);
+      if (step.plan.kind == PlanKind::kNone) {
+        report.termination = Termination::kNoProgress;
+        report.termination_detail = step.plan.detail;
+        if (!report.scans.empty())
+          for (const auto& [name, ms] : planning_ms) report.scans.back().stage_ms[name] += ms;
+        break;
+      }
+      const bool modeling = step.plan.kind == PlanKind::kModeling;
+      if (!options.quiet)
+        std::fprintf(stderr, "insitu scan: %d: %s\n", iteration, step.plan.detail.c_str());
+      std::optional<ScanRecord> taken =
+          acquire(step.plan.path_rad, modeling ? ScanKind::kModeling : ScanKind::kExploration,
+                  std::move(planning_ms));
+      if (!taken) {
+        // The plan met the true scene: the map was wrong somewhere. Stop rather than go on.
+        report.termination = Termination::kNoProgress;
+        report.termination_detail = "the motion to scan " + std::to_string(iteration) +
+                                    " failed: " + buffers.get<MotionResult>("motion").message;
+        break;
+      }
+      ScanRecord& entry = *taken;
+      if (modeling) {
+        perception.count_attempts(buffers.get<Scan>("scan").X_WS, entry.index);
+        entry.view_votes = static_cast<int>(step.plan.votes);
+        entry.view_targets = static_cast<int>(targets);
+        planning.visited(step.plan.flat_index);
+      } else {
+        entry.exploration_gain = step.plan.gain;
+      }
+      // The robot now stands on the goal node (within its joint noise).
+      robot.node = step.plan.goal_node;
+      report.compute_ms.push_back(compute_ms(entry.stage_ms));
+      report.scans.push_back(std::move(entry));
+    }
+  } catch (const StageError& e) {
+    // A driver that failed (inside the move or scan stage): keep what was learnt so far, then
+    // report the failure (exit 1). Anything else is not the executor's and goes on up.
+    try {
+      std::rethrow_if_nested(e);
+    } catch (const ExecutorError& cause) {
+      report.termination = Termination::kNoProgress;
+      report.termination_detail = std::string("the external executor failed: ") + cause.what();
+      write_outputs();
+    } catch (...) {
+    }
+    throw;
   }
-  report.scans.push_back(record_entry);
-
-  report.termination = Termination::kNoProgress;
-  report.termination_detail =
-      "only the initial scan is taken: the view planners and the motion planner that continue "
-      "the loop are not built yet";
-  report.safety.collisions = executor.safety().collisions;
-  report.safety.min_clearance_m = executor.safety().min_clearance_m;
-  report.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  write_ply_points(out_dir / "model.ply", perception.model());
-  write_ply_mesh(out_dir / "mesh.ply", perception.mesh_result().mesh);
-  write_octomap_bt(perception.map(), out_dir / "workspace.bt");
-  trace.write(out_dir / "trace.json");
-  write_report(out_dir / "report.json", report);
+  write_outputs();
   return report;
 }
 

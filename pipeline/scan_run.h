@@ -14,7 +14,10 @@ struct ScanOptions {
   std::filesystem::path scene_file;
   std::filesystem::path out_dir;
   std::string planner = "torabi";
-  int max_scans = 30;
+  int max_scans = 60;
+  /// --complete-targets: the model counts as complete when no more than this many targets are
+  /// left to plan for (the paper's "empty, or a small number in practice").
+  int complete_targets = 20;
   std::uint64_t seed = 1;
   int threads = 2;
   bool quiet = false;

@@ -57,6 +57,8 @@ class ScanFolder {
   ScanFolder(const ScanFolder&) = delete;
   ScanFolder& operator=(const ScanFolder&) = delete;
   const std::filesystem::path& path() const { return path_; }
+  /// Keeps a temporary folder after all: insitu may still be reading the last scan's PNG.
+  void keep() { owned_ = false; }
 
  private:
   std::filesystem::path path_;
@@ -67,6 +69,8 @@ class SimDriver {
  public:
   SimDriver(const Scene& scene, std::uint64_t seed, const std::filesystem::path& scan_dir)
       : executor_(scene, seed), folder_(scan_dir) {}
+
+  void keep_scans() { folder_.keep(); }
 
   /// The response to one request line; `*bye` is set when it was bye.
   json answer(const std::string& line, bool* bye) {
@@ -158,6 +162,9 @@ int run_sim_driver(const SimDriverOptions& options, std::istream& in, std::ostre
     if (!out) return 1;
     if (bye) return 0;
   }
+  // The input ended without bye (insitu died, or something between it and us): the last PNG
+  // may not have been read yet, so the folder stays.
+  driver.keep_scans();
   return 0;
 }
 

@@ -35,7 +35,11 @@ enum class TargetKind : std::uint8_t {
 ///  - scan_index: N int32, the index (Scan::index) of the scan that created the target;
 ///  - weight: N float >= 1, how many samples (of this and later scans) were merged into it;
 ///  - pca_normal: N uint8, 1 if the normal is a PCA fit of the target's neighbourhood, 0 if the
-///    neighbourhood was too sparse and the normal was derived from its occlusion line alone.
+///    neighbourhood was too sparse and the normal was derived from its occlusion line alone;
+///  - attempts: N uint8, how many modeling scans were aimed so that the target lay in their field
+///    of view, in range and facing them, and left it in place (it was hidden after all, or lies
+///    where no scan can see, e.g. along a contact). The loop stops voting for a target after a
+///    few attempts (pipeline/planning.h).
 class TargetSet {
  public:
   TargetSet() = default;
@@ -51,6 +55,7 @@ class TargetSet {
     scan_index_.resize(n, 0);
     weight_.resize(n, 1.0f);
     pca_normal_.resize(n, 0);
+    attempts_.resize(n, 0);
   }
   void clear() { resize(0); }
 
@@ -66,6 +71,8 @@ class TargetSet {
   std::vector<float>& mutable_weight() { return weight_; }
   const std::vector<std::uint8_t>& pca_normal() const { return pca_normal_; }
   std::vector<std::uint8_t>& mutable_pca_normal() { return pca_normal_; }
+  const std::vector<std::uint8_t>& attempts() const { return attempts_; }
+  std::vector<std::uint8_t>& mutable_attempts() { return attempts_; }
 
   /// Number of targets of `kind`.
   std::size_t count(TargetKind kind) const {
@@ -102,6 +109,7 @@ class TargetSet {
     scan_index_[to] = from.scan_index_[i];
     weight_[to] = from.weight_[i];
     pca_normal_[to] = from.pca_normal_[i];
+    attempts_[to] = from.attempts_[i];
   }
 
   Eigen::Matrix3Xf position_W_;
@@ -110,6 +118,7 @@ class TargetSet {
   std::vector<std::int32_t> scan_index_;
   std::vector<float> weight_;
   std::vector<std::uint8_t> pca_normal_;
+  std::vector<std::uint8_t> attempts_;
 };
 
 }  // namespace insitu

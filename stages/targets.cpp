@@ -61,8 +61,12 @@ void TargetStage::run(BufferStore& buffers) {
   const Pose X_WS = names_.registration.empty()
                         ? scan.X_WS
                         : buffers.get<ScanRegistration>(names_.registration).X_WS;
+  // The loop annotates the attempts of the targets it aimed at (TargetSet::attempts) in the
+  // buffer between runs; the buffer still holds this stage's last output, target for target.
+  TargetSet& out = buffers.get<TargetSet>(names_.targets);
+  if (out.size() == targets_.size()) targets_.mutable_attempts() = out.attempts();
   update(scan.image, X_WS, scan.index, buffers.get<PointSet>(names_.model));
-  buffers.get<TargetSet>(names_.targets) = targets_;
+  out = targets_;
 }
 
 void TargetStage::reset() {
@@ -175,6 +179,7 @@ void TargetStage::merge_into(TargetSet* out, std::size_t existing, int scan_inde
     out->mutable_scan_index()[size] = scan_index;
     out->mutable_weight()[size] = 1.0f;
     out->mutable_pca_normal()[size] = 0;
+    out->mutable_attempts()[size] = 0;
     target_line_.push_back(sample_line_[s]);
     ++size;
   }

@@ -48,6 +48,10 @@ int main(int argc, char** argv) {
   scan_cmd->add_option("--max-scans", scan.max_scans, "Stop after this many scans")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
+  scan_cmd->add_option("--complete-targets", scan.complete_targets,
+                       "The model is complete when at most this many targets are left")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000000));
   scan_cmd->add_option("--seed", scan.seed, "Seed of every random choice and of the simulator")
       ->capture_default_str();
   scan_cmd->add_option("--threads", scan.threads, "Worker threads (results do not depend on it)")

@@ -22,6 +22,34 @@ bool EvaluateConfig::is_valid(std::string* error) const {
   return sampling.is_valid(error);
 }
 
+namespace {
+
+nlohmann::json share(std::size_t observable, std::size_t covered) {
+  return {{"observable_samples", observable},
+          {"covered_samples", covered},
+          {"coverage", observable ? number_or_null(static_cast<double>(covered) / observable)
+                                  : nlohmann::json(nullptr)}};
+}
+
+nlohmann::json per_object(const Evaluation& e) {
+  nlohmann::json out = nlohmann::json::array();
+  for (std::size_t i = 0; i < e.object_observable.size(); ++i) {
+    nlohmann::json o = share(e.object_observable[i], e.object_covered[i]);
+    o["object"] = i;
+    out.push_back(o);
+  }
+  return out;
+}
+
+nlohmann::json per_facing(const Evaluation& e) {
+  static const char* const kNames[6] = {"+x", "-x", "+y", "-y", "+z", "-z"};
+  nlohmann::json out = nlohmann::json::object();
+  for (int f = 0; f < 6; ++f) out[kNames[f]] = share(e.facing_observable[f], e.facing_covered[f]);
+  return out;
+}
+
+}  // namespace
+
 nlohmann::json to_json(const Evaluation& e) {
   return {{"coverage", number_or_null(e.coverage)},
           {"accuracy_mean_m", number_or_null(e.accuracy_mean_m)},
@@ -34,7 +62,10 @@ nlohmann::json to_json(const Evaluation& e) {
           {"observable_samples", e.observable_samples},
           {"covered_samples", e.covered_samples},
           {"surface_area_m2", e.surface_area_m2},
-          {"observable_area_m2", e.observable_area_m2}};
+          {"observable_area_m2", e.observable_area_m2},
+          {"outliers", e.outliers},
+          {"per_object", per_object(e)},
+          {"per_facing", per_facing(e)}};
 }
 
 ModelEvaluator::ModelEvaluator(const Scene& scene, const World& world, const EvaluateConfig& config,
@@ -56,6 +87,7 @@ Evaluation ModelEvaluator::evaluate(const PointSet& model_W) {
   e.surface_area_m2 = samples_.area_m2;
   e.observable_area_m2 = samples_.observable_area_m2();
   const std::size_t n = model_W.size();
+  covered_flag_.assign(observable_index_.size(), 0);
 
   // Coverage: observable samples with a model point within the tolerance.
   if (observable_index_.empty()) {
@@ -71,12 +103,32 @@ Evaluation ModelEvaluator::evaluate(const PointSet& model_W) {
         const Eigen::Vector3f q = samples_.p_W.col(observable_index_[k]).cast<float>();
         std::uint32_t index;
         float d2;
-        if (tree_.nearest(q.data(), tolerance, &index, &d2)) ++count;
+        if (tree_.nearest(q.data(), tolerance, &index, &d2)) {
+          ++count;
+          covered_flag_[k] = 1;
+        }
       }
       covered[t] = count;
     });
     for (std::size_t c : covered) e.covered_samples += c;
     e.coverage = static_cast<double>(e.covered_samples) / static_cast<double>(observable_index_.size());
+  }
+  // Where the covered and missing samples are, by object and by facing.
+  std::size_t objects = 0;
+  for (int o : samples_.object_index) objects = std::max(objects, static_cast<std::size_t>(o) + 1);
+  e.object_observable.assign(objects, 0);
+  e.object_covered.assign(objects, 0);
+  for (std::size_t k = 0; k < observable_index_.size(); ++k) {
+    const std::uint32_t i = observable_index_[k];
+    const auto object = static_cast<std::size_t>(samples_.object_index[i]);
+    Eigen::Index axis;
+    const Eigen::Vector3d normal = samples_.normal_W.col(i);
+    normal.cwiseAbs().maxCoeff(&axis);
+    const int facing = 2 * static_cast<int>(axis) + (normal[axis] < 0 ? 1 : 0);
+    ++e.object_observable[object];
+    ++e.facing_observable[static_cast<std::size_t>(facing)];
+    e.object_covered[object] += covered_flag_[k];
+    e.facing_covered[static_cast<std::size_t>(facing)] += covered_flag_[k];
   }
 
   // Accuracy: exact distance of every model point to the true object surfaces.
@@ -97,6 +149,7 @@ Evaluation ModelEvaluator::evaluate(const PointSet& model_W) {
   }
   e.accuracy_mean_m = sum / static_cast<double>(n);
   e.precision = static_cast<double>(within) / static_cast<double>(n);
+  e.outliers = n - within;
   // Nearest rank: the smallest distance with at least 95 % of the points at or below it.
   const std::size_t rank = static_cast<std::size_t>(std::ceil(0.95 * static_cast<double>(n))) - 1;
   std::nth_element(distances_m_.begin(), distances_m_.begin() + static_cast<std::ptrdiff_t>(rank), distances_m_.end());

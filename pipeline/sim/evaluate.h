@@ -12,6 +12,7 @@
 ///    and maximum. All model points count, wherever they are.
 ///  - precision: the fraction of model points within tolerance_m of the true surface.
 
+#include <array>
 #include <cstddef>
 #include <string>
 
@@ -49,6 +50,13 @@ struct Evaluation {
   std::size_t covered_samples = 0;     ///< observable samples with a model point within tolerance
   double surface_area_m2 = 0.0;        ///< true area of the objects' surfaces
   double observable_area_m2 = 0.0;     ///< its observable part (estimated from the samples)
+  /// Where the model is missing: observable and covered sample counts per object (index in
+  /// Scene::objects) and per facing (the axis the true normal is closest to: +x, -x, +y, -y,
+  /// +z, -z; -z is the underside).
+  std::vector<std::size_t> object_observable, object_covered;
+  std::array<std::size_t, 6> facing_observable{}, facing_covered{};
+  /// Outliers: model points farther than tolerance_m from the true surface.
+  std::size_t outliers = 0;
 };
 
 /// One JSON object with every field of Evaluation under the same names (NaN as null). This is
@@ -74,6 +82,7 @@ class ModelEvaluator {
   const EvaluateConfig& config() const { return config_; }
 
  private:
+  std::vector<std::uint8_t> covered_flag_;  // per observable sample, of the last evaluate()
   const World* world_;
   EvaluateConfig config_;
   Parallelism parallelism_;

@@ -2,12 +2,16 @@
 // the home scan sees the object, the object box holds the object, and the arm can reach some but
 // not all of the viewpoints around the object.
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include "kernels/ur_kinematics.h"
+#include "kernels/arm_geometry.h"
+#include "pipeline/planning.h"
 #include "pipeline/sim/sim_executor.h"
 #include "schemas/scene.h"
 
@@ -42,6 +46,39 @@ TEST_P(BundledScene, HomeIsFreeAndTheHomeScanSeesTheObject) {
   const int sampled = (scan.image.width / 2) * (scan.image.height / 2);
   EXPECT_GT(on_object, sampled / 50) << "the home view hardly sees the object";
   EXPECT_LT(on_object, sampled) << "the home view sees nothing but the object";
+}
+
+// The planners assume, as the paper does, a small free region around the home configuration
+// (pipeline/planning.h): in the bundled scenes it must be truly free, with the safety margin.
+TEST_P(BundledScene, AssumedInitialFreeRegionIsTrulyFree) {
+  const Scene scene = load();
+  SimExecutor executor(scene, /*seed=*/1);
+  const PlanningConfig config;
+  const auto home = home_region_configs(scene.robot, scene.robot.home_rad, config.home_region_arm_rad,
+                                        config.home_region_wrist_rad);
+  ASSERT_GT(home.size(), 1000u);
+  double nearest_m = std::numeric_limits<double>::infinity();
+  for (const JointVector& q : home) nearest_m = std::min(nearest_m, executor.clearance().min_distance_m(q));
+  EXPECT_GT(nearest_m, config.margin_m) << "the swept home region touches the true scene";
+
+  // The base region: points along each capsule's axis, at least radius + margin from every
+  // true surface (the shoulder column, which rests on the floor, is not in it).
+  const auto bodies = base_region_bodies(scene.robot, scene.scanner.X_FS, config.base_region_upper_arm_m);
+  ASSERT_FALSE(bodies.empty());
+  double worst_m = std::numeric_limits<double>::infinity();
+  for (const auto& body : bodies) {
+    for (int c = kCapsuleShoulderHousing; c < kNumArmCapsules; ++c) {
+      const Capsule& capsule = body[c];
+      if (capsule.radius_m + config.margin_m < 0) continue;
+      for (int i = 0; i <= 20; ++i) {
+        const Eigen::Vector3d p = capsule.a_W + (capsule.b_W - capsule.a_W) * (i / 20.0);
+        for (ShapeSet set : {ShapeSet::kObject, ShapeSet::kObstacle})
+          worst_m = std::min(worst_m, executor.world().distance_to_surface_m(p, set, 10.0) -
+                                          capsule.radius_m);
+      }
+    }
+  }
+  EXPECT_GT(worst_m, config.margin_m) << "the base region touches the true scene";
 }
 
 TEST_P(BundledScene, ObjectBoxHoldsTheObject) {

@@ -69,10 +69,11 @@ TEST_F(CliTest, HelpListsTheCommands) {
     EXPECT_NE(scan_help.output.find(option), std::string::npos) << option;
 }
 
+// The first scan alone (--max-scans 1): the loop itself is tested in scan_loop_test.cpp.
 TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
   const fs::path out = dir_ / "run";
   const Outcome r = run("scan " + std::string(INSITU_DATASETS_DIR) +
-                        "/scenes/chair.json --quiet --seed 3 --out " + out.string());
+                        "/scenes/chair.json --quiet --seed 3 --max-scans 1 --out " + out.string());
   ASSERT_EQ(r.status, 0) << r.output;
   ASSERT_TRUE(fs::exists(out / "dataset/scans/0000.png"));
   const Dataset dataset = read_dataset(out / "dataset");
@@ -127,12 +128,14 @@ TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
 
 TEST_F(CliTest, SameScansAtAnyThreadCount) {
   const std::string scene = std::string(INSITU_DATASETS_DIR) + "/scenes/table.json";
-  ASSERT_EQ(run("scan " + scene + " --quiet --threads 1 --out " + (dir_ / "t1").string()).status, 0);
-  ASSERT_EQ(run("scan " + scene + " --quiet --threads 2 --out " + (dir_ / "t2").string()).status, 0);
-  EXPECT_EQ(read_file(dir_ / "t1/dataset/scans/0000.png"), read_file(dir_ / "t2/dataset/scans/0000.png"));
+  const std::string few = " --quiet --max-scans 4";
+  ASSERT_EQ(run("scan " + scene + few + " --threads 1 --out " + (dir_ / "t1").string()).status, 0);
+  ASSERT_EQ(run("scan " + scene + few + " --threads 2 --out " + (dir_ / "t2").string()).status, 0);
+  for (const char* png : {"0000.png", "0001.png", "0002.png", "0003.png"})
+    EXPECT_EQ(read_file(dir_ / "t1/dataset/scans" / png), read_file(dir_ / "t2/dataset/scans" / png)) << png;
   EXPECT_EQ(read_file(dir_ / "t1/dataset/dataset.json"), read_file(dir_ / "t2/dataset/dataset.json"));
   // A different seed changes the noise.
-  ASSERT_EQ(run("scan " + scene + " --quiet --seed 9 --out " + (dir_ / "s9").string()).status, 0);
+  ASSERT_EQ(run("scan " + scene + " --quiet --max-scans 1 --seed 9 --out " + (dir_ / "s9").string()).status, 0);
   EXPECT_NE(read_file(dir_ / "t1/dataset/scans/0000.png"), read_file(dir_ / "s9/dataset/scans/0000.png"));
 }
 

@@ -1,0 +1,111 @@
+#pragma once
+/// @file
+/// Planning: the view and path planners of one iteration (Torabi & Gupta 2012, section 4.3,
+/// Fig. 5), as one DAG run over the perception's current map and targets:
+///
+///   nbv -> view_configs -> roadmap_update -> path_search -> explore
+///
+/// nbv ranks the viewpoints; view_configs turns the candidates into arm configurations with
+/// their map status; roadmap_update updates SBIC-PRM and adds the robot and the free view
+/// configurations as nodes; path_search takes the first reachable modeling view; explore, when
+/// there is none, picks the MER exploration view. The roadmap persists from call to call.
+
+#include <array>
+#include <memory>
+#include <vector>
+
+#include "kernels/arm_geometry.h"
+
+#include "kernels/parallel.h"
+#include "pipeline/dag.h"
+#include "pipeline/scheduler.h"
+#include "schemas/scene.h"
+#include "schemas/target_set.h"
+#include "schemas/voxel_grid.h"
+#include "stages/explore.h"
+#include "stages/nbv.h"
+#include "stages/path_search.h"
+#include "stages/planning_buffers.h"
+#include "stages/roadmap_stage.h"
+#include "stages/stage.h"
+#include "stages/view_config_stage.h"
+
+namespace insitu {
+
+struct PlanningConfig {
+  NbvConfig nbv;
+  ViewConfigStageConfig view_configs;
+  RoadmapStageConfig roadmap;
+  PathSearchConfig path_search;
+  ExploreConfig explore;
+  /// The arm's safety margin against the map, metres: every status check uses it.
+  double margin_m = 0.03;
+  /// Half-widths of the joint box around home whose swept body is assumed free at the start
+  /// (home_region_configs()).
+  double home_region_arm_rad = deg_to_rad(15.0);
+  double home_region_wrist_rad = deg_to_rad(90.0);
+  /// How much of the upper arm base_region_bodies() sweeps, metres.
+  double base_region_upper_arm_m = 0.2;
+  /// Targets with this many attempts (TargetSet::attempts) no longer vote and no longer count
+  /// against completion: two views meant to see them did not.
+  int max_attempts = 2;
+  std::uint64_t seed = 1;
+};
+
+/// The configurations whose bodies make up the robot's assumed initial free region (the paper's
+/// "small initial free area around" the home configuration, section 4.3): a grid over the box
+/// home +- arm_rad on joints 1-3 and 6 and home +- wrist_rad on joints 4 and 5 (five values on
+/// joints 1-3, seven on 4-5, three on 6), clamped to the joint limits. In the workspace this is
+/// the arm's body near home plus a ball around the wrist, in which the scanner may turn to look
+/// around (the wrist links are short). Both 0 give home alone.
+std::vector<JointVector> home_region_configs(const RobotConfig& robot, const JointVector& home_rad,
+                                             double arm_rad, double wrist_rad);
+
+/// The robot's own base region, also assumed free at the start: the shoulder housing and the
+/// first `upper_arm_m` of the upper arm swept over every joint-1 angle and every joint-2 angle
+/// that raises the upper arm above the shoulder (5 and 10 degree steps; below it lies the
+/// base's support), i.e. the space next to the base that the arm needs to
+/// turn at all and that its scanner can hardly ever see. Capsule sets for
+/// Perception::assume_free (the other capsules empty).
+std::vector<std::array<Capsule, kNumArmCapsules>> base_region_bodies(const RobotConfig& robot,
+                                                                     const Pose& X_FS,
+                                                                     double upper_arm_m);
+
+/// What one plan() decided.
+struct PlanStep {
+  Plan plan;  ///< kModeling, kExploration, or kNone (no further progress possible)
+  RunResult run;
+  RoadmapStats roadmap;
+  std::size_t roadmap_nodes = 0;
+  std::size_t view_candidates = 0;
+  std::size_t view_configs = 0;
+};
+
+class Planning {
+ public:
+  Planning(const Scene& scene, PlanningConfig config, Parallelism parallelism);
+
+  /// Plans the next view from the current map and targets with the robot at `robot`.
+  PlanStep plan(const VoxelGrid& map, const TargetSet& targets, const RobotState& robot);
+  /// The targets still worth planning for: those with fewer than max_attempts attempts.
+  std::size_t active_targets(const TargetSet& targets) const;
+  /// Records that a modeling scan was taken from `flat_index`'s viewpoint.
+  void visited(std::size_t flat_index);
+
+  const ViewSpace& view_space() const { return nbv_.space(); }
+  const Roadmap& roadmap() const { return buffers_.get<Roadmap>("roadmap"); }
+  const ViewCandidates& views() const { return buffers_.get<ViewCandidates>("views"); }
+
+ private:
+  PlanningConfig config_;
+  NbvStage nbv_;
+  ViewConfigStage view_configs_;
+  RoadmapStage roadmap_;
+  PathSearchStage path_search_;
+  ExploreStage explore_;
+  BufferStore buffers_;
+  std::unique_ptr<StageGraph> graph_;
+  Scheduler scheduler_;
+};
+
+}  // namespace insitu

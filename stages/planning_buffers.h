@@ -1,0 +1,101 @@
+#pragma once
+/// @file
+/// The buffers between the planning stages of one iteration (Torabi & Gupta 2012, section 4.3
+/// and Fig. 5):
+///
+///   targets, map, visited_views --nbv--> views --view_configs--> view_configs
+///   map, robot_state, view_configs --roadmap_update--> roadmap
+///   views, view_configs, roadmap, robot_state --path_search--> plan
+///   plan, view_configs, roadmap, map, robot_state --explore--> exploration
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "kernels/arm_map_check.h"
+#include "schemas/config_status.h"
+#include "schemas/robot_config.h"
+#include "schemas/view_tensor.h"
+#include "stages/sbic_prm.h"
+
+namespace insitu {
+
+/// The modeling NBV's ranking: the viewpoints that see more than the configured share of the
+/// targets, best first (kernels/view_votes.h select_viewpoints).
+struct ViewCandidates {
+  std::vector<Viewpoint> views;
+  std::size_t targets = 0;       ///< the target count they were voted for by
+  std::uint32_t best_votes = 0;  ///< votes of the best viewpoint, qualifying or not
+};
+
+/// The flat indices (ViewTensor::index) of the viewpoints already scanned from: the NBV does
+/// not offer them again (their targets that are still there could not be seen from them).
+struct VisitedViews {
+  std::vector<std::size_t> flat_indices;  ///< sorted ascending
+};
+
+/// One modeling view configuration: an IK solution of a candidate viewpoint at one roll.
+struct ViewConfig {
+  int view = 0;         ///< index into ViewCandidates::views
+  int roll = 0;         ///< roll index (kernels/view_configs.h)
+  JointVector q_rad{};  ///< joint angles, radians
+  ConfigCheck check;    ///< status against the map (with the arm's safety margin)
+};
+
+/// The view configurations of the candidates that view_configs examined, in candidate order
+/// (candidate, roll, IK branch).
+struct ViewConfigSet {
+  std::vector<ViewConfig> configs;
+  std::size_t views_examined = 0;  ///< candidates whose configurations are listed
+};
+
+/// Where the robot is: its reported joint angles and the roadmap node it stands on (the goal
+/// of the path it last executed; -1 before the roadmap exists or after a failed motion).
+struct RobotState {
+  JointVector q_rad{};
+  int node = -1;
+};
+
+/// The SBIC-PRM roadmap, persistent across iterations (roadmap_update builds it on its first
+/// run and updates it incrementally after).
+struct Roadmap {
+  std::shared_ptr<SbicPrm> prm;  // shared: buffers must be copyable (std::any)
+  int robot_node = -1;   ///< the node of RobotState after this iteration's update
+  /// The node of each entry of ViewConfigSet::configs (-1: not free, or not added).
+  std::vector<int> view_config_nodes;
+  RoadmapStats last;     ///< what the last build or update did
+  bool built = false;
+  /// The status oracle over the current map that the roadmap was updated with (owned by the
+  /// roadmap_update stage), for checking a path again before it is executed.
+  const ConfigOracle* oracle = nullptr;
+};
+
+enum class PlanKind : std::uint8_t { kNone = 0, kModeling = 1, kExploration = 2 };
+const char* to_string(PlanKind kind);
+
+/// A path to the next view: the configurations to move through (first = the reported current
+/// configuration), straight lines in joint space between them, each checked free in the map.
+struct Plan {
+  PlanKind kind = PlanKind::kNone;
+  std::vector<JointVector> path_rad;
+  double length_rad = 0.0;
+  int goal_node = -1;
+  JointVector goal_rad{};
+  /// Modeling: the viewpoint (index into ViewCandidates::views) and its votes.
+  int view = -1;
+  std::uint32_t votes = 0;
+  std::size_t flat_index = 0;
+  /// Exploration: the expected gain of the chosen node (kernels/exploration_gain.h).
+  double gain = 0.0;
+  /// Q_um: the indices (into ViewConfigSet::configs) of the unknown modeling view
+  /// configurations met while walking the candidates.
+  std::vector<int> unknown_configs;
+  /// The free modeling view configurations the roadmap does not connect to the robot (indices
+  /// into ViewConfigSet::configs).
+  std::vector<int> unconnected_configs;
+  std::string detail;  ///< a sentence: what was chosen, or why nothing was
+};
+
+}  // namespace insitu

@@ -1,0 +1,148 @@
+// `insitu scan` end to end (issue 5): the loop of the paper's Fig. 5 on the bundled scenes ends by
+// itself, models the object, never touches the true scene, reports every scan as contract §4
+// says, gives the same scans at any thread count, and drives an external executor, surviving a
+// driver that dies.
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "pipeline/scan_run.h"
+#include "pipeline/sim/evaluate.h"
+#include "schemas/mesh_io.h"
+#include "schemas/scene.h"
+#include "tests/support/run_insitu.h"
+
+namespace insitu {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+std::string scene_file(const std::string& name) {
+  return std::string(INSITU_DATASETS_DIR) + "/scenes/" + name + ".json";
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("insitu_scan_loop_" + name);
+  fs::remove_all(dir);
+  return dir;
+}
+
+nlohmann::json read_json(const fs::path& file) {
+  std::ifstream in(file);
+  return nlohmann::json::parse(in);
+}
+
+/// The whole run on a bundled scene: ends complete or no_progress, at least 95% of the
+/// observable surface (judged again here from model.ply, against the true scene), no contact.
+void expect_full_run(const std::string& name) {
+  const fs::path out = fresh_dir(name);
+  ScanOptions options;
+  options.scene_file = scene_file(name);
+  options.out_dir = out;
+  options.quiet = true;
+  const RunReport report = run_scan(options);
+
+  EXPECT_NE(report.termination, Termination::kMaxScans) << report.termination_detail;
+  EXPECT_EQ(report.safety.collisions, 0);
+  EXPECT_GT(report.safety.min_clearance_m, 0.0);
+  int modeling = 0;
+  int exploration = 0;
+  for (const ScanRecord& s : report.scans) {
+    modeling += s.kind == ScanKind::kModeling ? 1 : 0;
+    exploration += s.kind == ScanKind::kExploration ? 1 : 0;
+  }
+  EXPECT_GT(modeling, 0);
+  EXPECT_GT(exploration, 0);
+
+  const Scene scene = load_scene(options.scene_file);
+  const Evaluation scored = evaluate_model(scene, load_ply_points(out / "model.ply"), 0.005);
+  EXPECT_GE(scored.coverage, 0.95) << name << ": " << report.termination_detail;
+  ASSERT_TRUE(report.scans.back().coverage.has_value());
+  EXPECT_NEAR(*report.scans.back().coverage, scored.coverage, 1e-9);
+
+  // report.json, contract §4.
+  const nlohmann::json json = read_json(out / "report.json");
+  EXPECT_EQ(json["scans"].size(), report.scans.size());
+  EXPECT_EQ(json["totals"]["modeling_scans"], modeling);
+  EXPECT_EQ(json["totals"]["exploration_scans"], exploration);
+  std::set<std::string> stages;
+  for (const auto& s : json["scans"]) {
+    EXPECT_EQ(s["joint_deg"].size(), 6u);
+    EXPECT_EQ(s["scanner_pose"]["quat_wxyz"].size(), 4u);
+    EXPECT_TRUE(s.contains("coverage"));
+    for (const auto& [stage, ms] : s["stage_ms"].items()) stages.insert(stage);
+  }
+  for (const char* stage : {"scan", "move", "register", "integrate", "map_update", "targets", "nbv",
+                            "view_configs", "roadmap_update", "explore", "path_search", "mesh"})
+    EXPECT_TRUE(stages.count(stage)) << "no stage_ms." << stage;
+  for (const char* file : {"model.ply", "mesh.ply", "workspace.bt", "trace.json", "dataset/dataset.json"})
+    EXPECT_TRUE(fs::exists(out / file)) << file;
+}
+
+TEST(ScanLoop, MugEndsByItselfModelledAndSafe) { expect_full_run("mug"); }
+
+TEST(ScanLoop, TableEndsByItselfModelledAndSafe) { expect_full_run("table"); }
+
+TEST(ScanLoop, SameScansAtAnyThreadCount) {
+  std::string models[2];
+  nlohmann::json scans[2];
+  const int threads[2] = {1, 3};
+  for (int i = 0; i < 2; ++i) {
+    const fs::path out = fresh_dir("threads" + std::to_string(threads[i]));
+    ScanOptions options;
+    options.scene_file = scene_file("mug");
+    options.out_dir = out;
+    options.max_scans = 10;
+    options.threads = threads[i];
+    options.quiet = true;
+    run_scan(options);
+    std::ifstream in(out / "model.ply", std::ios::binary);
+    models[i].assign(std::istreambuf_iterator<char>(in), {});
+    scans[i] = read_json(out / "report.json")["scans"];
+  }
+  ASSERT_EQ(scans[0].size(), scans[1].size());
+  for (std::size_t k = 0; k < scans[0].size(); ++k) {
+    EXPECT_EQ(scans[0][k]["kind"], scans[1][k]["kind"]) << "scan " << k;
+    EXPECT_EQ(scans[0][k]["joint_deg"], scans[1][k]["joint_deg"]) << "scan " << k;
+  }
+  EXPECT_TRUE(models[0] == models[1]) << "model.ply differs between 1 and 3 threads";
+}
+
+TEST(ScanLoop, ExternalExecutorDrivesTheLoop) {
+  const fs::path out = fresh_dir("external");
+  const std::string driver = std::string(INSITU_BINARY) + " sim-driver " + scene_file("mug") + " --seed 1";
+  const testing::Outcome r = testing::run_insitu("scan " + scene_file("mug") + " --out " + out.string() +
+                                                 " --max-scans 3 --quiet --executor '" + driver + "'");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const nlohmann::json report = read_json(out / "report.json");
+  EXPECT_EQ(report["scans"].size(), 3u);
+  EXPECT_EQ(report["termination"], "max_scans");
+  EXPECT_GT(report["safety"]["checked_configurations"].get<int>(), 0);
+}
+
+TEST(ScanLoop, DriverThatDiesEndsTheRunWithTheModelSoFarSaved) {
+  const fs::path out = fresh_dir("dying");
+  // `sed -u 4q` passes hello and three requests, line by line, then closes the driver's input: the
+  // driver exits and insitu waits for an answer in vain.
+  const std::string driver = "sed -u 4q | " + std::string(INSITU_BINARY) + " sim-driver " +
+                             scene_file("mug") + " --seed 1";
+  const testing::Outcome r = testing::run_insitu("scan " + scene_file("mug") + " --out " + out.string() +
+                                                 " --quiet --executor '" + driver + "'");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("external executor"));
+  ASSERT_TRUE(fs::exists(out / "model.ply"));
+  EXPECT_GT(load_ply_points(out / "model.ply").size(), 100u);
+  const nlohmann::json report = read_json(out / "report.json");
+  EXPECT_THAT(report["termination_detail"].get<std::string>(), HasSubstr("external executor failed"));
+  EXPECT_GE(report["scans"].size(), 1u);
+}
+
+}  // namespace
+}  // namespace insitu
