@@ -126,10 +126,14 @@ int main(int argc, char** argv) {
     if (sim_driver_cmd->parsed()) return insitu::run_sim_driver(sim_driver, std::cin, std::cout);
     if (scan_cmd->parsed()) {
       const insitu::RunReport report = insitu::run_scan(scan);
-      if (!scan.quiet)
+      if (!scan.quiet) {
         std::cerr << "insitu scan: " << report.scans.size() << " scan(s), termination "
-                  << insitu::to_string(report.termination) << "; wrote " << scan.out_dir.string()
-                  << "\n";
+                  << insitu::to_string(report.termination) << " (" << report.termination_detail
+                  << ")";
+        if (!report.scans.empty() && report.scans.back().coverage)
+          std::cerr << "; coverage " << *report.scans.back().coverage;
+        std::cerr << "; wrote " << scan.out_dir.string() << "\n";
+      }
     }
     return 0;
   } catch (const insitu::InputError& e) {
