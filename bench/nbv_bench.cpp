@@ -28,6 +28,7 @@
 #include <benchmark/benchmark.h>
 
 #include "kernels/view_votes.h"
+#include "tests/support/view_votes_reference.h"
 #include "pipeline/perception.h"
 #include "pipeline/sim/sim_executor.h"
 #include "schemas/dataset.h"
@@ -107,66 +108,8 @@ BENCHMARK(BM_Votes)
     ->UseRealTime()
     ->MinTime(1.0);
 
-// The brute-force reference (as in tests/kernels/view_votes_test.cpp): every viewpoint, every
-// target, a plain per-voxel Amanatides-Woo walk in world coordinates.
-bool reference_segment_clear(const VoxelGrid& map, bool unknown_occludes, const Eigen::Vector3d& a,
-                             const Eigen::Vector3d& b) {
-  const Eigen::Vector3d dir = b - a;
-  Eigen::Vector3i voxel = map.voxel_of(a);
-  const Eigen::Vector3i last = map.voxel_of(b);
-  const double res = map.resolution_m();
-  int step[3];
-  double t_max[3], t_delta[3];
-  for (int k = 0; k < 3; ++k) {
-    step[k] = dir[k] > 0 ? 1 : (dir[k] < 0 ? -1 : 0);
-    t_max[k] = step[k] == 0
-                   ? INFINITY
-                   : (map.origin_W()[k] + (voxel[k] + (step[k] > 0)) * res - a[k]) / dir[k];
-    t_delta[k] = step[k] == 0 ? INFINITY : res / std::abs(dir[k]);
-  }
-  for (;;) {
-    const std::uint8_t s = map.state(voxel);
-    if (s == VoxelGrid::kOccupied || (unknown_occludes && s == VoxelGrid::kUnknown)) return false;
-    if (voxel == last) return true;
-    int k = 0;
-    if (t_max[1] < t_max[k]) k = 1;
-    if (t_max[2] < t_max[k]) k = 2;
-    if (t_max[k] > 1.0) return true;
-    voxel[k] += step[k];
-    t_max[k] += t_delta[k];
-  }
-}
-
-std::vector<std::uint32_t> reference_votes(const TargetSet& targets, const VoxelGrid& map,
-                                           const ViewSpace& space, const ViewVoteConfig& config) {
-  std::vector<std::uint32_t> votes(space.size(), 0);
-  const double cos_b = std::cos(config.breakdown_angle_rad);
-  const double cos_f = std::cos(config.fov_rad / 2);
-  for (int s = 0; s < space.sphere_count(); ++s)
-    for (int ip = 0; ip < kViewBins; ++ip)
-      for (int jp = 0; jp < kViewBins; ++jp) {
-        const Eigen::Vector3d p = space.position_W(s, ip, jp);
-        const Eigen::Vector3i pv = map.voxel_of(p);
-        if (!map.contains(pv) || map.state(pv) == VoxelGrid::kOccupied) continue;
-        for (std::size_t i = 0; i < targets.size(); ++i) {
-          const Eigen::Vector3d tp =
-              targets.position_W().col(static_cast<Eigen::Index>(i)).cast<double>();
-          const Eigen::Vector3d n =
-              targets.normal_W().col(static_cast<Eigen::Index>(i)).cast<double>();
-          const Eigen::Vector3d d = p - tp;
-          const double L = d.norm();
-          if (n.dot(d) < cos_b * L || L < config.min_range_m || L > config.max_range_m) continue;
-          if (!reference_segment_clear(map, config.unknown_occludes,
-                                       tp + config.occlusion_start_m * (d / L), p))
-            continue;
-          const Eigen::Vector3d ray = tp - p;
-          for (int k = 0; k < kViewOrientations; ++k)
-            if (ViewSpace::axes_W().col(k).dot(ray) >= cos_f * L)
-              ++votes[ViewTensor::index(s, ip, jp, 0, 0) + static_cast<std::size_t>(k)];
-        }
-      }
-  return votes;
-}
+// The brute-force reference: tests/support/view_votes_reference.h.
+using testing::reference_votes;
 
 double kernel_ms(const TargetSet& targets, int threads, int repeats) {
   Fixture& f = fixture();
