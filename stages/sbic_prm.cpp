@@ -339,6 +339,42 @@ struct SbicPrm::Impl {
     return free;
   }
 
+  /// Classifies `samples` (in parallel into their own slots): free ones become nodes, unknown
+  /// ones join L_u, colliding ones are dropped.
+  void classify(const std::vector<JointVector>& samples, const ConfigOracle& oracle,
+                Parallelism parallelism, RoadmapStats* stats) {
+    std::vector<ConfigCheck> results(samples.size());
+    for_each_strided(samples.size(), parallelism,
+                     [&](std::size_t, std::size_t i) { results[i] = oracle.check(samples[i]); });
+    stats->samples_checked += samples.size();
+    stats->config_checks += samples.size();
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      switch (results[i].status) {
+        case ConfigStatus::kFree:
+          push_node(samples[i]);
+          ++stats->samples_newly_free;
+          break;
+        case ConfigStatus::kUnknown: unknown_samples.push_back({samples[i], results[i]}); break;
+        case ConfigStatus::kCollision: ++stats->samples_discarded; break;
+      }
+    }
+  }
+
+  /// Puts the nodes [first, num_nodes) into the GNAT, makes and checks their pairs, and files
+  /// the unknown ones in unknown_edges (kept ascending).
+  void connect_from(int first, const ConfigOracle& oracle, Parallelism parallelism,
+                    RoadmapStats* stats) {
+    add_to_nn(first);
+    std::vector<int> to_check;
+    connect_new_nodes(first, parallelism, &to_check);
+    stats->edges_new += to_check.size();
+    stats->config_checks += check_edges(to_check, oracle, parallelism);
+    std::vector<int> unknown;
+    stats->edges_new_free += file_edges(to_check, &unknown);
+    unknown_edges.insert(unknown_edges.end(), unknown.begin(), unknown.end());
+    std::sort(unknown_edges.begin(), unknown_edges.end());
+  }
+
   void add_to_nn(int first) {
     std::vector<int> ids;
     for (int id = first; id < static_cast<int>(nodes.size()); ++id) ids.push_back(id);
@@ -387,27 +423,8 @@ RoadmapStats SbicPrm::build(const ConfigOracle& oracle, Parallelism parallelism)
     }
     m.space->freeState(state);
   }
-  std::vector<ConfigCheck> results(n);
-  for_each_strided(n, parallelism,
-                   [&](std::size_t, std::size_t i) { results[i] = oracle.check(samples[i]); });
-  stats.samples_checked = n;
-  stats.config_checks = n;
-  for (std::size_t i = 0; i < n; ++i) {
-    switch (results[i].status) {
-      case ConfigStatus::kFree:
-        m.push_node(samples[i]);
-        ++stats.samples_newly_free;
-        break;
-      case ConfigStatus::kUnknown: m.unknown_samples.push_back({samples[i], results[i]}); break;
-      case ConfigStatus::kCollision: ++stats.samples_discarded; break;
-    }
-  }
-  m.add_to_nn(0);
-  std::vector<int> to_check;
-  m.connect_new_nodes(0, parallelism, &to_check);
-  stats.edges_new = to_check.size();
-  stats.config_checks += m.check_edges(to_check, oracle, parallelism);
-  stats.edges_new_free = m.file_edges(to_check, &m.unknown_edges);
+  m.classify(samples, oracle, parallelism, &stats);
+  m.connect_from(0, oracle, parallelism, &stats);
   return stats;
 }
 
@@ -488,31 +505,9 @@ RoadmapStats SbicPrm::add_samples(const std::vector<JointVector>& samples_rad,
       inside = inside && q[j] >= m.limits[j].lo_rad && q[j] <= m.limits[j].hi_rad;
     if (inside) samples.push_back(q);
   }
-  std::vector<ConfigCheck> results(samples.size());
-  for_each_strided(samples.size(), parallelism,
-                   [&](std::size_t, std::size_t i) { results[i] = oracle.check(samples[i]); });
-  stats.samples_checked = samples.size();
-  stats.config_checks = samples.size();
   const int first_new = m.num_nodes_int();
-  for (std::size_t i = 0; i < samples.size(); ++i) {
-    switch (results[i].status) {
-      case ConfigStatus::kFree:
-        m.push_node(samples[i]);
-        ++stats.samples_newly_free;
-        break;
-      case ConfigStatus::kUnknown: m.unknown_samples.push_back({samples[i], results[i]}); break;
-      case ConfigStatus::kCollision: ++stats.samples_discarded; break;
-    }
-  }
-  m.add_to_nn(first_new);
-  std::vector<int> to_check;
-  m.connect_new_nodes(first_new, parallelism, &to_check);
-  stats.edges_new = to_check.size();
-  stats.config_checks += m.check_edges(to_check, oracle, parallelism);
-  std::vector<int> unknown;
-  stats.edges_new_free = m.file_edges(to_check, &unknown);
-  m.unknown_edges.insert(m.unknown_edges.end(), unknown.begin(), unknown.end());
-  std::sort(m.unknown_edges.begin(), m.unknown_edges.end());
+  m.classify(samples, oracle, parallelism, &stats);
+  m.connect_from(first_new, oracle, parallelism, &stats);
   return stats;
 }
 
@@ -541,14 +536,7 @@ int SbicPrm::add_node(const JointVector& q_rad, const ConfigOracle& oracle, Para
     return -1;
   }
   const int id = m.push_node(q_rad);
-  m.add_to_nn(id);
-  std::vector<int> to_check;
-  m.connect_new_nodes(id, parallelism, &to_check);
-  stats.edges_new = to_check.size();
-  stats.config_checks += m.check_edges(to_check, oracle, parallelism);
-  std::vector<int> unknown;
-  stats.edges_new_free = m.file_edges(to_check, &unknown);
-  m.unknown_edges.insert(m.unknown_edges.end(), unknown.begin(), unknown.end());
+  m.connect_from(id, oracle, parallelism, &stats);
   if (stats_out != nullptr) *stats_out = stats;
   return id;
 }
