@@ -137,15 +137,11 @@ RunReport run_scan(const ScanOptions& options) {
                          planning_config.margin_m);
 
   auto write_outputs = [&] {
-    report.safety.collisions = sim ? sim->safety().collisions
-                                   : (path_safety ? path_safety->safety().collisions : 0);
-    report.safety.min_clearance_m =
-        sim ? sim->safety().min_clearance_m
-            : (path_safety ? path_safety->safety().min_clearance_m
-                           : std::numeric_limits<double>::infinity());
-    report.checked_configurations =
-        sim ? sim->safety().checked_configurations
-            : (path_safety ? path_safety->safety().checked_configurations : 0);
+    const SimSafety none;  // an external run in a scene without shapes: nothing to measure
+    const SimSafety& safety = sim ? sim->safety() : path_safety ? path_safety->safety() : none;
+    report.safety.collisions = safety.collisions;
+    report.safety.min_clearance_m = safety.min_clearance_m;
+    report.checked_configurations = safety.checked_configurations;
     const RunResult meshed = perception.mesh();
     if (!report.scans.empty())
       trace.add_run(meshed, report.scans.back().index, "final", report.scans.back().stage_ms);
