@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <execution>
-#include <numeric>
+
+#include "kernels/parallel.h"
 
 namespace insitu {
 
@@ -85,9 +85,7 @@ void point_to_plane_system(const KdTree& target, const float* target_xyz,
     return target.nearest_squared(q, max_d2, j, d2);
   };
   std::array<PointToPlaneSystem, kChunks> partial;
-  std::array<std::uint32_t, kChunks> chunks;
-  std::iota(chunks.begin(), chunks.end(), 0u);
-  std::for_each(std::execution::par, chunks.begin(), chunks.end(), [&](std::uint32_t c) {
+  parallel_tasks(kChunks, [&](std::size_t c) {
     PointToPlaneSystem sys;
     const std::size_t begin = n * c / kChunks;
     const std::size_t end = n * (c + 1) / kChunks;

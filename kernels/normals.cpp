@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <array>
-#include <execution>
-#include <numeric>
 
 #include <Eigen/Eigenvalues>
+
+#include "kernels/parallel.h"
 
 namespace insitu {
 
@@ -73,9 +73,7 @@ constexpr std::size_t kChunks = 256;
 void pca_normals(const KdTree& tree, std::size_t n, const float* query_xyz, float radius_m,
                  int min_neighbours, const Eigen::Vector3f& viewpoint, float* normals_xyz,
                  std::uint8_t* ok) {
-  std::array<std::uint32_t, kChunks> chunks;
-  std::iota(chunks.begin(), chunks.end(), 0u);
-  std::for_each(std::execution::par, chunks.begin(), chunks.end(), [&](std::uint32_t c) {
+  parallel_tasks(kChunks, [&](std::size_t c) {
     const std::size_t begin = n * c / kChunks;
     const std::size_t end = n * (c + 1) / kChunks;
     for (std::size_t i = begin; i < end; ++i) {

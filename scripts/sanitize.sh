@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds a test subset with sanitizers (gcc, its own build dir, ccache) and runs it with ctest.
 #   scripts/sanitize.sh address   # ASan + UBSan + LSan, build-asan/: the kernel, schema and fuzz-corpus tests
-#   scripts/sanitize.sh thread    # TSan, build-tsan/: the scheduler and DAG tests
+#   scripts/sanitize.sh thread    # TSan, build-tsan/: the kernel, scheduler and DAG tests
 # The subsets are the tests that link no more than insitu_kernels (tests/CMakeLists.txt), so a
 # sanitizer build compiles neither the stages nor the pipeline; the README's "Fuzzing and
 # sanitizers" says why.
@@ -22,11 +22,10 @@ case "$kind" in
   thread)
     build_dir=${BUILD_DIR:-build-tsan}
     sanitizer=thread
-    # Not the kernel tests: their parallel loops run on std::execution::par, which libstdc++
-    # hands to oneTBB, and TSan cannot see the synchronisation inside the uninstrumented libtbb,
-    # so it reports every parallel_for's reads against the caller's later frees (33 false
-    # reports when tried). The scheduler and the DAG run on std::thread, which it does see.
-    filter='^(pipeline_scheduler_test|pipeline_dag_test)$'
+    # The kernel tests too: their parallel loops (kernels/parallel.h) run on std::thread workers
+    # under TSan instead of std::execution::par, whose oneTBB backend is not instrumented (TSan
+    # would not see its joins and would report every loop; 33 false reports when tried).
+    filter='^(kernels_.*|pipeline_scheduler_test|pipeline_dag_test)$'
     export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:suppressions=$here/scripts/tsan.supp}
     ;;
   *) echo "scripts/sanitize.sh: unknown kind '$kind' (address or thread)" >&2; exit 2 ;;

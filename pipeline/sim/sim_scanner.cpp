@@ -3,9 +3,10 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <execution>
 #include <numeric>
 #include <stdexcept>
+
+#include "kernels/parallel.h"
 
 namespace insitu {
 namespace {
@@ -154,8 +155,7 @@ void SimScanner::scan(const Pose& X_WS, std::uint64_t seed, RangeImage* out) con
   const std::uint64_t key = splitmix64(seed);
   float* range_m = out->range_m.data();
   // Bands write disjoint pixels: no two tasks touch the same element of range_m.
-  std::for_each(std::execution::par, bands_.begin(), bands_.end(),
-                [&](int band) { scan_band(X_WS, key, band, range_m); });
+  parallel_tasks(bands_.size(), [&](std::size_t i) { scan_band(X_WS, key, bands_[i], range_m); });
 }
 
 void SimScanner::scan_serial(const Pose& X_WS, std::uint64_t seed, RangeImage* out) const {
