@@ -11,13 +11,13 @@ std::vector<double> default_sphere_radii_m(const Aabb& object_bbox, const Scanne
   if (count < 1) throw std::invalid_argument("default_sphere_radii_m: count must be >= 1");
   const double half_diagonal_m = 0.5 * object_bbox.size().norm();
   const double first_m = std::max(0.30, scanner.min_range_m + 0.10);
-  // The outer sphere beyond the box and the minimum range: the steps grow past 0.10 m only if
-  // it needs them (and stay exactly 0.10 m otherwise, the paper's spacing).
+  // The nearest sphere that lies wholly beyond the box and its minimum range.
   const double outer_m = scanner.min_range_m + half_diagonal_m + 0.01;
-  const double step_m = count == 1 ? 0.0 : std::max(0.10, (outer_m - first_m) / (count - 1));
   std::vector<double> radii_m(static_cast<std::size_t>(count));
   for (int k = 0; k < count; ++k) {
-    const double r = count == 1 ? std::max(first_m, outer_m) : first_m + step_m * k;
+    double r = first_m;
+    if (count == 1) r = std::max(first_m, outer_m);
+    if (k > 0) r = std::max(first_m + 0.10 * k, outer_m + 0.10 * (k - 1));
     radii_m[static_cast<std::size_t>(k)] = std::min(r, scanner.max_range_m);
   }
   return radii_m;

@@ -43,19 +43,21 @@ inline constexpr int kViewBins = 32;
 inline constexpr int kViewOrientations = kViewBins * kViewBins;
 
 /// The default sphere radii for an object box and a scanner: the paper's 30/40/50/60 cm (section
-/// 6.1, used there for the chair, the table and the mug alike), stretched outward for a box so
-/// large that the outer sphere would cut it. With h the box's half-diagonal:
+/// 6.1, used there for the chair, the table and the mug alike), with the outer spheres pushed
+/// beyond a box too large for them. With h the box's half-diagonal and m = count:
 ///   r_0 = max(0.30, min_range_m + 0.10),
-///   r_k = r_0 + k * max(0.10, (min_range_m + h + 0.01 - r_0) / (m - 1))   (k = 0 .. m - 1),
-/// m = count (for m = 1 the one sphere is max(r_0, min_range_m + h + 0.01)),
-/// each then clamped to at most scanner.max_range_m (radii may repeat after clamping).
-/// The outer sphere lies wholly beyond the box and its minimum range, so it sees every side of
-/// the object from outside. The inner ones stay at the paper's radii even when the box is
-/// larger: their positions may then lie inside the box, between the object's parts (under the
-/// chair's seat, between its legs, where the paper's robot took scans; section 6.2), and the
-/// arm reaches them more easily than the outer spheres' far side. A position inside the object
-/// is no loss: the vote kernel skips occupied positions, and a viewpoint votes only for targets
-/// beyond its minimum range.
+///   r_k = max(r_0 + 0.10 k,  min_range_m + h + 0.01 + 0.10 (k - 1))   (k = 1 .. m - 1),
+/// (for m = 1 the one sphere is max(r_0, min_range_m + h + 0.01)), each then clamped to at most
+/// scanner.max_range_m (radii may repeat after clamping). For a box that fits inside the paper's
+/// spheres (the mug, the table) these are the paper's radii. For a larger one (the chair: 0.30,
+/// 0.64, 0.74, 0.84 m) spheres 1 .. m-1 lie wholly beyond the box and its minimum range, 10 cm
+/// apart, and see every side of the object from outside, while the inner sphere stays at the
+/// paper's 30 cm: its positions may lie inside the box, between the object's parts (under the
+/// chair's seat, between its legs, where the paper's robot took scans; section 6.2). A position
+/// inside the object is no loss: the vote kernel skips occupied positions, and a viewpoint votes
+/// only for targets beyond its minimum range. (Spreading all four evenly from 0.30 m to the box,
+/// 0.30/0.41/0.53/0.64 m for the chair, put most viewpoints where the arm cannot go: 0.50-0.55
+/// coverage of the chair on seeds 1-3, against 0.60-0.62 with these.)
 std::vector<double> default_sphere_radii_m(const Aabb& object_bbox, const ScannerConfig& scanner,
                                            int count = 4);
 

@@ -553,21 +553,31 @@ TEST(ViewSpace, DefaultRadii) {
   EXPECT_NEAR(r[3], 0.60, 1e-12);
   EXPECT_NEAR(r[1], 0.40, 1e-12);
   EXPECT_NEAR(r[2], 0.50, 1e-12);
-  // A long box (0.8 x 0.1 x 0.1 m, half-diagonal 0.41 m) still fits inside 0.60 m.
+  // A box of the table's size (0.21 x 0.37 x 0.245 m, half-diagonal 0.245 m) is inside the
+  // paper's second sphere by more than the minimum range: the paper's radii too.
+  Aabb table{Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.21, 0.37, 0.245)};
+  r = default_sphere_radii_m(table, scanner, 4);
+  EXPECT_NEAR(r[0], 0.30, 1e-12);
+  EXPECT_NEAR(r[1], 0.40, 1e-12);
+  EXPECT_NEAR(r[3], 0.60, 1e-12);
+  // A long box (0.8 x 0.1 x 0.1 m, half-diagonal 0.41 m) would cut the second sphere: spheres
+  // 1-3 move out to clear it by the minimum range, 10 cm apart.
   Aabb bar{Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.8, 0.1, 0.1)};
+  const double bar_clear = scanner.min_range_m + 0.5 * bar.size().norm() + 0.01;
   r = default_sphere_radii_m(bar, scanner, 4);
   EXPECT_NEAR(r[0], 0.30, 1e-12);
-  EXPECT_NEAR(r[3], 0.60, 1e-12);
+  EXPECT_NEAR(r[1], bar_clear, 1e-12);
+  EXPECT_NEAR(r[3], bar_clear + 0.20, 1e-12);
   // A tall box (the chair's, half-diagonal 0.579 m): the inner sphere stays at 0.30 m (under the
-  // seat), the outer one clears the box by the minimum range, the others evenly between.
+  // seat), the next one clears the box by the minimum range, the others 10 cm further each.
   Aabb chair{Eigen::Vector3d(0.545, -0.255, 0.005), Eigen::Vector3d(1.055, 0.255, 0.91)};
   const double h = 0.5 * chair.size().norm();
   r = default_sphere_radii_m(chair, scanner, 4);
   EXPECT_NEAR(r[0], 0.30, 1e-12);
-  EXPECT_NEAR(r[3], scanner.min_range_m + h + 0.01, 1e-12);
-  EXPECT_NEAR(r[1] - r[0], (r[3] - r[0]) / 3, 1e-12);
-  EXPECT_NEAR(r[2] - r[1], (r[3] - r[0]) / 3, 1e-12);
-  // One sphere: the outer one.
+  EXPECT_NEAR(r[1], scanner.min_range_m + h + 0.01, 1e-12);
+  EXPECT_NEAR(r[2], r[1] + 0.10, 1e-12);
+  EXPECT_NEAR(r[3], r[1] + 0.20, 1e-12);
+  // One sphere: the one beyond the box.
   r = default_sphere_radii_m(chair, scanner, 1);
   ASSERT_EQ(r.size(), 1u);
   EXPECT_NEAR(r[0], scanner.min_range_m + h + 0.01, 1e-12);
