@@ -35,6 +35,28 @@ void sort_unique(std::vector<std::uint32_t>* cells) {
   cells->erase(std::unique(cells->begin(), cells->end()), cells->end());
 }
 
+/// A set of cell ids as a bitmap that grows to the largest id seen, for collecting the distinct
+/// cells of an edge's many steps (most of them repeat from step to step) without sorting them
+/// all. clear(cells) empties it by the ids it holds.
+class CellBits {
+ public:
+  /// Adds `cell`; true if it was not there.
+  bool insert(std::uint32_t cell) {
+    const std::size_t word = cell >> 6;
+    if (word >= words_.size()) words_.resize(word + 1, 0);
+    const std::uint64_t bit = std::uint64_t{1} << (cell & 63);
+    if ((words_[word] & bit) != 0) return false;
+    words_[word] |= bit;
+    return true;
+  }
+  void clear(const std::vector<std::uint32_t>& cells) {
+    for (std::uint32_t cell : cells) words_[cell >> 6] = 0;
+  }
+
+ private:
+  std::vector<std::uint64_t> words_;
+};
+
 /// True if the ascending lists a and b share an element.
 bool intersects(const std::vector<std::uint32_t>& a, const std::vector<std::uint32_t>& b) {
   auto i = a.begin();
@@ -318,6 +340,7 @@ struct SbicPrm::Impl {
         std::min(ids.size(), static_cast<std::size_t>(std::max(1, parallelism.threads)));
     std::vector<ob::State*> scratch(tasks);
     for (ob::State*& state : scratch) state = space->allocState();
+    std::vector<CellBits> seen(tasks);
     for_each_strided(ids.size(), parallelism, [&](std::size_t task, std::size_t i) {
       ob::State* step = scratch[task];
       const double* step_values = step->as<ob::RealVectorStateSpace::StateType>()->values;
@@ -325,11 +348,21 @@ struct SbicPrm::Impl {
       Edge& edge = edges[ids[i]];
       const std::vector<int>& steps = order(edge.segments);
       const double n = edge.segments;
+      // edge.cells is sorted and distinct (empty, or from an earlier, unfinished check); each
+      // step appends its cells, and only those not seen before are kept.
+      std::vector<std::uint32_t>& cells = edge.cells;
+      CellBits& distinct = seen[task];
+      for (std::uint32_t cell : cells) distinct.insert(cell);
       edge.status = ConfigStatus::kFree;
       for (; edge.resume < static_cast<int>(steps.size()); ++edge.resume) {
         space->interpolate(states[edge.a], states[edge.b], steps[edge.resume] / n, step);
         std::copy(step_values, step_values + 6, q_rad.begin());
-        const ConfigCheck result = oracle.check_with_cells(q_rad, &edge.cells);
+        const std::size_t before = cells.size();
+        const ConfigCheck result = oracle.check_with_cells(q_rad, &cells);
+        std::size_t kept = before;
+        for (std::size_t c = before; c < cells.size(); ++c)
+          if (distinct.insert(cells[c])) cells[kept++] = cells[c];
+        cells.resize(kept);
         ++checks[i];
         if (result.status != ConfigStatus::kFree) {
           edge.status = result.status;
@@ -337,11 +370,12 @@ struct SbicPrm::Impl {
           break;
         }
       }
+      distinct.clear(cells);
       if (edge.status == ConfigStatus::kFree) edge.blocker = ConfigCheck{};
       if (edge.status == ConfigStatus::kCollision)
-        std::vector<std::uint32_t>().swap(edge.cells);
+        std::vector<std::uint32_t>().swap(cells);
       else
-        sort_unique(&edge.cells);
+        std::sort(cells.begin(), cells.end());
     });
     for (ob::State* state : scratch) space->freeState(state);
     std::size_t total = 0;
