@@ -180,6 +180,14 @@ def row_view_gain(r):
             f"largest term difference {diff:g}", fmt_ratio(speedup))
 
 
+def row_render(r):
+    one, two = "BM_RenderArmPicture/1", "BM_RenderArmPicture/2"
+    ours = r.counter("render", one, "cpu_ms")
+    peer = r.counter("render", one, "scene_rays_cpu_ms")
+    return (f"{fmt_time(ours)} ({fmt_time(r.counter('render', two, 'cpu_ms'))} of the calling thread on 2)",
+            f"the bare scene ray cast of the same pixels {fmt_time(peer)}", f"{fmt_ratio(ours / peer)} its cost")
+
+
 ROWS = [
     ("one 256×256 scan, 5.2k triangles + analytic spheres/cylinders, one core", "scanner", row_scanner),
     ("map update (ray integration), one 256×256 scan at 2 cm, 1 thread", "map_update", row_map_update(1)),
@@ -196,6 +204,8 @@ ROWS = [
     ("MER exploration gain, 2000 roadmap poses × 5000 unknown voxels, 2 threads", "exploration_gain", row_gain),
     ("volumetric view gain (the comparison planners), 4096 centre-facing views × 208 rays into the chair's map, 2 threads",
      "view_gain", row_view_gain),
+    ("report.html arm picture, 480×360: chair scene, 100k model points, 36 capsules, 1 thread (CPU time)",
+     "render", row_render),
 ]
 
 HEADER = ["| what | insitu | peer, same run | ratio | program |", "| --- | --- | --- | --- | --- |"]
