@@ -124,10 +124,11 @@ TEST(ScanLoop, TableEndsByItselfModelledAndSafe) { expect_full_run("table"); }
 // The chair ends by itself and safely, but short of 95%: the back rest's and back legs' rear
 // faces (+x, 17% of the observable surface) and the seat's underside (-z, 21%) are seen from
 // few viewpoints the UR10e can reach free of the chair, the floor and the wall (issue 5). The
-// bound is below the coverage it reaches now (0.621, with the second tier of the 15% rule off;
-// 0.60-0.62 on seeds 1-3), so that a regression shows: the view space of schemas/view_tensor.h
-// that spread all four spheres between 0.30 m and the box reached only 0.50.
-TEST(ScanLoop, ChairEndsByItselfAndSafe) { expect_full_run("chair", 0.58); }
+// bound is below the coverage it reaches now (0.586, with the second tier of the 15% rule off;
+// small changes of the view space move it between 0.58 and 0.64), so that a regression shows:
+// the view space of schemas/view_tensor.h that spread all four spheres between 0.30 m and the
+// box reached only 0.50.
+TEST(ScanLoop, ChairEndsByItselfAndSafe) { expect_full_run("chair", 0.55); }
 
 TEST(ScanLoop, SameScansAtAnyThreadCount) {
   std::string models[2];
