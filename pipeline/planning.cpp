@@ -147,6 +147,7 @@ PlanStep Planning::plan(const VoxelGrid& map, const TargetSet& targets, const Ro
   step.plan = modeling.kind == PlanKind::kModeling ? modeling : buffers_.get<Plan>("exploration");
   const Roadmap& roadmap = buffers_.get<Roadmap>("roadmap");
   step.roadmap = roadmap.last;
+  step.roadmap_phases = roadmap.phases;
   step.roadmap_nodes = static_cast<std::size_t>(roadmap.prm->num_nodes());
   step.view_candidates = buffers_.get<ViewCandidates>("views").views.size();
   step.view_configs = buffers_.get<ViewConfigSet>("view_configs").configs.size();

@@ -96,6 +96,7 @@ struct PlanStep {
   /// Whether the plan came from the second tier (PlanningConfig::fallback_min_fraction).
   bool fallback = false;
   RoadmapStats roadmap;
+  RoadmapPhases roadmap_phases;
   std::size_t roadmap_nodes = 0;
   std::size_t view_candidates = 0;
   std::size_t view_configs = 0;

@@ -81,15 +81,25 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   }
   json roadmap = json::object();
   if (!report.roadmap_ms.empty()) {
+    // The median and maximum over the updates (every entry but the first, the build).
+    const auto summarise = [&](const char* median_key, const char* max_key, auto&& ms_of) {
+      std::vector<double> updates;
+      for (std::size_t i = 1; i < report.roadmap_ms.size(); ++i) updates.push_back(ms_of(i));
+      if (updates.empty()) return;
+      std::sort(updates.begin(), updates.end());
+      const std::size_t n = updates.size();
+      roadmap[median_key] = n % 2 ? updates[n / 2] : 0.5 * (updates[n / 2 - 1] + updates[n / 2]);
+      if (max_key != nullptr) roadmap[max_key] = updates.back();
+    };
     roadmap["build_ms"] = report.roadmap_ms.front();
-    std::vector<double> updates(report.roadmap_ms.begin() + 1, report.roadmap_ms.end());
-    std::sort(updates.begin(), updates.end());
-    const std::size_t n = updates.size();
-    roadmap["updates"] = n;
-    if (n > 0) {
-      roadmap["update_median_ms"] =
-          n % 2 ? updates[n / 2] : 0.5 * (updates[n / 2 - 1] + updates[n / 2]);
-      roadmap["update_max_ms"] = updates.back();
+    roadmap["updates"] = report.roadmap_ms.size() - 1;
+    summarise("update_median_ms", "update_max_ms", [&](std::size_t i) { return report.roadmap_ms[i]; });
+    if (report.roadmap_phases.size() == report.roadmap_ms.size()) {
+      const std::vector<RoadmapPhases>& phases = report.roadmap_phases;
+      roadmap["sbic_build_ms"] = phases.front().prm_ms;
+      summarise("sbic_update_median_ms", "sbic_update_max_ms", [&](std::size_t i) { return phases[i].prm_ms; });
+      summarise("goal_nodes_median_ms", nullptr, [&](std::size_t i) { return phases[i].goal_nodes_ms; });
+      summarise("bridges_median_ms", nullptr, [&](std::size_t i) { return phases[i].bridges_ms; });
     }
   }
   json faults = json::array();

@@ -13,6 +13,7 @@
 
 #include "schemas/pose.h"
 #include "schemas/robot_config.h"
+#include "stages/planning_buffers.h"
 
 namespace insitu {
 
@@ -94,6 +95,8 @@ struct RunReport {
   /// the roadmap's build, the rest its incremental updates (each with the goal nodes and bridge
   /// samples of its iteration). Summarised in totals.roadmap.
   std::vector<double> roadmap_ms;
+  /// The same iterations' split of that time (the first: the build).
+  std::vector<RoadmapPhases> roadmap_phases;
   std::vector<FaultRecord> faults;
   /// `scan --resume`: how many scans of the killed run's dataset were re-processed before the
   /// run planned on (the first entries of `scans`); absent from report.json for a fresh run.

@@ -368,8 +368,10 @@ RunReport run_scan(const ScanOptions& options) {
       const PlanStep step = planning.plan(perception.map(), perception.targets(), robot);
       std::map<std::string, double> planning_ms;
       trace.add_run(step.run, iteration, "planning", planning_ms);
-      if (const auto it = planning_ms.find("roadmap_update"); it != planning_ms.end())
+      if (const auto it = planning_ms.find("roadmap_update"); it != planning_ms.end()) {
         report.roadmap_ms.push_back(it->second);
+        report.roadmap_phases.push_back(step.roadmap_phases);
+      }
       if (step.plan.kind == PlanKind::kNone) {
         report.termination = Termination::kNoProgress;
         report.termination_detail =

@@ -64,12 +64,25 @@ struct RobotState {
 
 /// The SBIC-PRM roadmap, persistent across iterations (roadmap_update builds it on its first
 /// run and updates it incrementally after).
+/// Where one run of the roadmap_update stage spent its time, ms.
+struct RoadmapPhases {
+  /// SBIC-PRM's build (the first run) or its incremental update: re-checking L_u, the unknown
+  /// edges whose witness changed and the free ones near voxels that turned occupied.
+  double prm_ms = 0.0;
+  /// Adding the robot's configuration and the free view configurations as nodes, with the
+  /// checks of their edges.
+  double goal_nodes_ms = 0.0;
+  /// The bridge samples toward free view configurations the robot cannot reach yet.
+  double bridges_ms = 0.0;
+};
+
 struct Roadmap {
   std::shared_ptr<SbicPrm> prm;  // shared: buffers must be copyable (std::any)
   int robot_node = -1;   ///< the node of RobotState after this iteration's update
   /// The node of each entry of ViewConfigSet::configs (-1: not free, or not added).
   std::vector<int> view_config_nodes;
   RoadmapStats last;     ///< what the last build or update did
+  RoadmapPhases phases;  ///< where the last run's time went
   bool built = false;
   /// The status oracle over the current map that the roadmap was updated with (owned by the
   /// roadmap_update stage), for checking a path again before it is executed.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <random>
 
@@ -16,18 +17,25 @@ MapOracle::MapOracle(const ArmMapChecker& checker, const RobotConfig& robot, con
   for (int a = 0; a < 3; ++a) cell_dims_[a] = (dims[a] + kCellVoxels - 1) / kCellVoxels;
 }
 
-ConfigCheck MapOracle::check_with_cells(const JointVector& q_rad,
-                                        std::vector<std::uint32_t>* cells) const {
-  std::array<Capsule, kNumArmCapsules> capsules;
-  arm_capsules(robot_, X_FS_, q_rad, capsules.data());
-  const VoxelGrid& map = checker_.map();
+namespace {
+
+/// Calls fn(lo, hi) with the voxel box (inclusive, clamped to the grid) of each capsule that
+/// ArmMapChecker counts (all but the fixed shoulder column), inflated by its radius, the margin
+/// and one voxel, that overlaps the grid: every voxel the body meets lies in one of them.
+/// Returns false if a counted capsule is degenerate (an empty body, or NaN: never free).
+template <class Fn>
+bool for_each_body_box(const std::array<Capsule, kNumArmCapsules>& capsules, const VoxelGrid& map,
+                       double margin_m, Fn&& fn) {
   const double res = map.resolution_m();
   const Eigen::Vector3i& dims = map.dims();
-  // The same capsules ArmMapChecker counts (all but the fixed shoulder column).
+  bool whole = true;
   for (int c = kCapsuleShoulderHousing; c < kNumArmCapsules; ++c) {
     const Capsule& capsule = capsules[c];
-    const double reach_m = capsule.radius_m + checker_.config().margin_m;
-    if (!(reach_m >= 0.0)) continue;  // an empty body, or NaN (never free: no cells needed)
+    const double reach_m = capsule.radius_m + margin_m;
+    if (!(reach_m >= 0.0)) {
+      whole = false;
+      continue;
+    }
     const Eigen::Vector3d lo_W = capsule.a_W.cwiseMin(capsule.b_W).array() - (reach_m + res);
     const Eigen::Vector3d hi_W = capsule.a_W.cwiseMax(capsule.b_W).array() + (reach_m + res);
     Eigen::Vector3i lo, hi;
@@ -36,17 +44,85 @@ ConfigCheck MapOracle::check_with_cells(const JointVector& q_rad,
       const double l = std::floor((lo_W[a] - map.origin_W()[a]) / res);
       const double h = std::floor((hi_W[a] - map.origin_W()[a]) / res);
       if (!(h >= 0.0) || !(l < dims[a])) inside = false;
-      lo[a] = static_cast<int>(std::clamp(l, 0.0, dims[a] - 1.0)) / kCellVoxels;
-      hi[a] = static_cast<int>(std::clamp(h, 0.0, dims[a] - 1.0)) / kCellVoxels;
+      lo[a] = static_cast<int>(std::clamp(l, 0.0, dims[a] - 1.0));
+      hi[a] = static_cast<int>(std::clamp(h, 0.0, dims[a] - 1.0));
     }
-    if (!inside) continue;
-    for (int z = lo.z(); z <= hi.z(); ++z)
-      for (int y = lo.y(); y <= hi.y(); ++y)
-        for (int x = lo.x(); x <= hi.x(); ++x)
-          cells->push_back(
-              static_cast<std::uint32_t>(x + cell_dims_.x() * (y + cell_dims_.y() * z)));
+    if (inside) fn(lo, hi);
   }
+  return whole;
+}
+
+}  // namespace
+
+void MapOracle::append_cells(const Eigen::Vector3i& lo, const Eigen::Vector3i& hi,
+                             std::vector<std::uint32_t>* cells) const {
+  const Eigen::Vector3i clo = lo / kCellVoxels;
+  const Eigen::Vector3i chi = hi / kCellVoxels;
+  for (int z = clo.z(); z <= chi.z(); ++z)
+    for (int y = clo.y(); y <= chi.y(); ++y)
+      for (int x = clo.x(); x <= chi.x(); ++x)
+        cells->push_back(static_cast<std::uint32_t>(x + cell_dims_.x() * (y + cell_dims_.y() * z)));
+}
+
+ConfigCheck MapOracle::check_with_cells(const JointVector& q_rad,
+                                        std::vector<std::uint32_t>* cells) const {
+  std::array<Capsule, kNumArmCapsules> capsules;
+  arm_capsules(robot_, X_FS_, q_rad, capsules.data());
+  for_each_body_box(capsules, checker_.map(), checker_.config().margin_m,
+                    [&](const Eigen::Vector3i& lo, const Eigen::Vector3i& hi) {
+                      append_cells(lo, hi, cells);
+                    });
   return checker_.check(capsules.data());
+}
+
+ConfigCheck MapOracle::recheck_with_cells(const JointVector& q_rad,
+                                          std::vector<std::uint32_t>* cells) const {
+  std::array<Capsule, kNumArmCapsules> capsules;
+  arm_capsules(robot_, X_FS_, q_rad, capsules.data());
+  bool reaches_turned = turned_sum_.empty();  // nothing noted: no shortcut
+  const bool whole = for_each_body_box(
+      capsules, checker_.map(), checker_.config().margin_m,
+      [&](const Eigen::Vector3i& lo, const Eigen::Vector3i& hi) {
+        append_cells(lo, hi, cells);
+        reaches_turned = reaches_turned || turned_in(lo, hi) > 0;
+      });
+  if (reaches_turned || !whole) return checker_.check(capsules.data());
+  return ConfigCheck{};  // it met only free voxels, and none of those near it has changed
+}
+
+void MapOracle::note_turned_occupied(std::span<const std::uint8_t> was) {
+  blocked_ = cells_turned_occupied(was);
+  turned_sum_.clear();
+  if (blocked_.empty()) return;
+  // Summed-volume table of the voxels that turned occupied: entry (x+1, y+1, z+1) counts those
+  // in [0, x] x [0, y] x [0, z], so any box's count is eight lookups.
+  const VoxelGrid& map = checker_.map();
+  const std::span<const std::uint8_t> now = map.states();
+  const Eigen::Vector3i& dims = map.dims();
+  sum_dims_ = dims.array() + 1;
+  turned_sum_.assign(static_cast<std::size_t>(sum_dims_.prod()), 0);
+  for (int z = 0; z < dims.z(); ++z) {
+    for (int y = 0; y < dims.y(); ++y) {
+      std::uint32_t row = 0;
+      for (int x = 0; x < dims.x(); ++x) {
+        const std::size_t i = map.index(Eigen::Vector3i(x, y, z));
+        row += was[i] == VoxelGrid::kFree && now[i] == VoxelGrid::kOccupied ? 1 : 0;
+        turned_sum_[sum_index(x + 1, y + 1, z + 1)] = row + turned_sum_[sum_index(x + 1, y, z + 1)] +
+                                                      turned_sum_[sum_index(x + 1, y + 1, z)] -
+                                                      turned_sum_[sum_index(x + 1, y, z)];
+      }
+    }
+  }
+}
+
+std::uint32_t MapOracle::turned_in(const Eigen::Vector3i& lo, const Eigen::Vector3i& hi) const {
+  const int x0 = lo.x(), y0 = lo.y(), z0 = lo.z();
+  const int x1 = hi.x() + 1, y1 = hi.y() + 1, z1 = hi.z() + 1;
+  // Unsigned wrap-around cancels exactly in the inclusion-exclusion sum.
+  return turned_sum_[sum_index(x1, y1, z1)] - turned_sum_[sum_index(x0, y1, z1)] -
+         turned_sum_[sum_index(x1, y0, z1)] - turned_sum_[sum_index(x1, y1, z0)] +
+         turned_sum_[sum_index(x0, y0, z1)] + turned_sum_[sum_index(x0, y1, z0)] +
+         turned_sum_[sum_index(x1, y0, z0)] - turned_sum_[sum_index(x0, y0, z0)];
 }
 
 std::vector<std::uint32_t> MapOracle::cells_turned_occupied(
@@ -102,7 +178,12 @@ void RoadmapStage::run(BufferStore& buffers) {
   }
   // Voxels seen free and now seen occupied: the roadmap's free nodes and edges near them may
   // be stale (SbicPrm::update re-checks them).
-  oracle_->set_blocked_cells(oracle_->cells_turned_occupied(previous_states_));
+  using Clock = std::chrono::steady_clock;
+  const auto ms_since = [](Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  };
+  const Clock::time_point t_prm = Clock::now();
+  oracle_->note_turned_occupied(previous_states_);
   previous_states_.assign(map.states().begin(), map.states().end());
   if (!roadmap.built) {
     roadmap.prm = std::make_shared<SbicPrm>(robot_, config_.prm);
@@ -115,6 +196,8 @@ void RoadmapStage::run(BufferStore& buffers) {
   }
   SbicPrm& prm = *roadmap.prm;
   roadmap.oracle = oracle_.get();
+  roadmap.phases.prm_ms = ms_since(t_prm);
+  const Clock::time_point t_goals = Clock::now();
 
   // The robot stands on the node it last moved to; otherwise (the start, a failed motion) its
   // reported configuration joins the roadmap if the map calls it free.
@@ -136,7 +219,10 @@ void RoadmapStage::run(BufferStore& buffers) {
     ++added;
   }
 
+  roadmap.phases.goal_nodes_ms = ms_since(t_goals);
+
   // Bridge samples toward the free view configurations the robot cannot reach yet.
+  const Clock::time_point t_bridges = Clock::now();
   if (roadmap.robot_node >= 0 && config_.bridge_goals > 0) {
     const std::vector<int> reachable = prm.component(roadmap.robot_node);
     std::vector<JointVector> bridges;
@@ -159,6 +245,7 @@ void RoadmapStage::run(BufferStore& buffers) {
     }
     if (!bridges.empty()) roadmap.last += prm.add_samples(bridges, *oracle_, parallelism_);
   }
+  roadmap.phases.bridges_ms = ms_since(t_bridges);
   ++runs_;
 }
 

@@ -47,11 +47,17 @@ class MapOracle final : public ConfigOracle {
   bool witness_changed(const ConfigCheck& check) const override;
   ConfigCheck check_with_cells(const JointVector& q_rad,
                                std::vector<std::uint32_t>* cells) const override;
+  /// check_with_cells(), without the full check when none of the body's inflated capsule boxes
+  /// holds a voxel that note_turned_occupied() found turned occupied (then kFree).
+  ConfigCheck recheck_with_cells(const JointVector& q_rad,
+                                 std::vector<std::uint32_t>* cells) const override;
   const std::vector<std::uint32_t>& blocked_cells() const override { return blocked_; }
   /// The cells of the map voxels `was` (a previous copy of map().states(), same size) held
   /// free and the map now holds occupied, ascending; empty if the sizes differ.
   std::vector<std::uint32_t> cells_turned_occupied(std::span<const std::uint8_t> was) const;
-  void set_blocked_cells(std::vector<std::uint32_t> cells) { blocked_ = std::move(cells); }
+  /// Notes the voxels that turned from free (in `was`) to occupied (now): blocked_cells()
+  /// becomes their cells, and recheck_with_cells() counts them in a body's boxes.
+  void note_turned_occupied(std::span<const std::uint8_t> was);
   const VoxelGrid& map() const { return checker_.map(); }
   const RobotConfig* robot() const { return &robot_; }
   const Pose& X_FS() const { return X_FS_; }
@@ -62,11 +68,26 @@ class MapOracle final : public ConfigOracle {
     return static_cast<std::uint32_t>(c.x() + cell_dims_.x() * (c.y() + cell_dims_.y() * c.z()));
   }
 
+  /// Appends the cells of the voxel box [lo, hi].
+  void append_cells(const Eigen::Vector3i& lo, const Eigen::Vector3i& hi,
+                    std::vector<std::uint32_t>* cells) const;
+  /// How many voxels of the box [lo, hi] turned occupied (note_turned_occupied()).
+  std::uint32_t turned_in(const Eigen::Vector3i& lo, const Eigen::Vector3i& hi) const;
+  std::size_t sum_index(int x, int y, int z) const {
+    return static_cast<std::size_t>(x) +
+           static_cast<std::size_t>(sum_dims_.x()) *
+               (static_cast<std::size_t>(y) + static_cast<std::size_t>(sum_dims_.y()) * z);
+  }
+
   const ArmMapChecker& checker_;
   const RobotConfig& robot_;
   Pose X_FS_;
   Eigen::Vector3i cell_dims_ = Eigen::Vector3i::Zero();
   std::vector<std::uint32_t> blocked_;
+  /// Summed-volume table of the voxels that turned occupied, (dims + 1)^3 entries; empty when
+  /// none did.
+  std::vector<std::uint32_t> turned_sum_;
+  Eigen::Vector3i sum_dims_ = Eigen::Vector3i::Zero();
 };
 
 struct RoadmapStageConfig {

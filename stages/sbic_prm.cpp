@@ -331,9 +331,10 @@ struct SbicPrm::Impl {
   }
 
   /// Runs the local planner on the edges `ids` from their resume positions, in parallel (each
-  /// edge is its own slot). Returns the number of oracle checks.
+  /// edge is its own slot). `were_free`: the edges were free at the previous update (the
+  /// oracle's recheck_with_cells() applies). Returns the number of oracle checks.
   std::size_t check_edges(const std::vector<int>& ids, const ConfigOracle& oracle,
-                          Parallelism parallelism) {
+                          Parallelism parallelism, bool were_free = false) {
     ensure_orders(ids);
     std::vector<std::size_t> checks(ids.size(), 0);
     const std::size_t tasks =
@@ -358,7 +359,8 @@ struct SbicPrm::Impl {
         space->interpolate(states[edge.a], states[edge.b], steps[edge.resume] / n, step);
         std::copy(step_values, step_values + 6, q_rad.begin());
         const std::size_t before = cells.size();
-        const ConfigCheck result = oracle.check_with_cells(q_rad, &cells);
+        const ConfigCheck result = were_free ? oracle.recheck_with_cells(q_rad, &cells)
+                                             : oracle.check_with_cells(q_rad, &cells);
         std::size_t kept = before;
         for (std::size_t c = before; c < cells.size(); ++c)
           if (distinct.insert(cells[c])) cells[kept++] = cells[c];
@@ -489,7 +491,7 @@ struct SbicPrm::Impl {
     std::vector<ConfigCheck> results(suspects.size());
     std::vector<std::vector<std::uint32_t>> cells(suspects.size());
     for_each_strided(suspects.size(), parallelism, [&](std::size_t, std::size_t i) {
-      results[i] = oracle.check_with_cells(nodes[suspects[i]], &cells[i]);
+      results[i] = oracle.recheck_with_cells(nodes[suspects[i]], &cells[i]);
     });
     stats->stale_nodes_rechecked += suspects.size();
     stats->config_checks += suspects.size();
@@ -515,7 +517,7 @@ struct SbicPrm::Impl {
       if (edge.status == ConfigStatus::kFree) recheck.push_back(id);
     }
     stats->stale_edges_rechecked += recheck.size();
-    stats->config_checks += check_edges(recheck, oracle, parallelism);
+    stats->config_checks += check_edges(recheck, oracle, parallelism, /*were_free=*/true);
     for (int id : recheck) {
       Edge& edge = edges[id];
       if (edge.status == ConfigStatus::kFree) continue;

@@ -57,6 +57,15 @@ class ConfigOracle {
     (void)cells;
     return check(q_rad);
   }
+  /// For a configuration that was free at the previous SbicPrm::update() (or build()) with
+  /// this oracle: the same as check_with_cells(q_rad, cells), which it may compute faster, by
+  /// skipping the body's full check when the body cannot reach a voxel that turned occupied
+  /// since (a free body met only free voxels, and free voxels only ever turn occupied).
+  /// Thread-safe like check(). The default is check_with_cells().
+  virtual ConfigCheck recheck_with_cells(const JointVector& q_rad,
+                                         std::vector<std::uint32_t>* cells) const {
+    return check_with_cells(q_rad, cells);
+  }
   /// The cells (ascending, unique) in which some voxel turned from free to occupied since the
   /// previous SbicPrm::update() (or build()) with this oracle. The default: none.
   virtual const std::vector<std::uint32_t>& blocked_cells() const {

@@ -91,6 +91,22 @@ void expect_full_run(const std::string& name, double min_coverage = 0.95) {
   for (const char* stage : {"scan", "move", "register", "integrate", "map_update", "targets", "nbv",
                             "view_configs", "roadmap_update", "explore", "path_search", "mesh"})
     EXPECT_TRUE(stages.count(stage)) << "no stage_ms." << stage;
+  // The roadmap's times: the build, then one update per later planning iteration, each split
+  // into SBIC-PRM's own work, the goal nodes and the bridge samples, which add up to no more
+  // than the stage's time.
+  const nlohmann::json& roadmap = json["totals"]["roadmap"];
+  ASSERT_EQ(report.roadmap_phases.size(), report.roadmap_ms.size());
+  EXPECT_EQ(roadmap["updates"].get<std::size_t>(), report.roadmap_ms.size() - 1);
+  EXPECT_GT(roadmap["sbic_build_ms"].get<double>(), 0.0);
+  EXPECT_LE(roadmap["sbic_build_ms"].get<double>(), roadmap["build_ms"].get<double>());
+  EXPECT_LE(roadmap["sbic_update_max_ms"].get<double>(), roadmap["update_max_ms"].get<double>());
+  for (std::size_t i = 0; i < report.roadmap_ms.size(); ++i) {
+    const RoadmapPhases& p = report.roadmap_phases[i];
+    EXPECT_GE(p.prm_ms, 0.0);
+    EXPECT_GE(p.goal_nodes_ms, 0.0);
+    EXPECT_GE(p.bridges_ms, 0.0);
+    EXPECT_LE(p.prm_ms + p.goal_nodes_ms + p.bridges_ms, report.roadmap_ms[i] + 1e-6) << i;
+  }
   for (const char* file :
        {"model.ply", "mesh.ply", "workspace.bt", "trace.json", "report.html", "dataset/dataset.json"})
     EXPECT_TRUE(fs::exists(out / file)) << file;

@@ -1,6 +1,8 @@
 // MapOracle's cells, against brute force: every voxel a configuration's body meets (whatever
 // its state, by met_voxels) lies in a cell check_with_cells() reports, and
-// cells_turned_occupied() is the set of cells of the voxels that went from free to occupied.
+// cells_turned_occupied() is the set of cells of the voxels that went from free to occupied; and
+// recheck_with_cells() of a configuration free before some voxels turned occupied gives what
+// the full check_with_cells() gives.
 
 #include "stages/roadmap_stage.h"
 
@@ -94,6 +96,56 @@ TEST(MapOracle, CellsTurnedOccupiedAreTheFreeToOccupiedVoxels) {
   EXPECT_EQ(std::set<std::uint32_t>(got.begin(), got.end()), expected);
   EXPECT_EQ(std::set<std::uint32_t>(got.begin(), got.end()).size(), got.size());
   EXPECT_TRUE(oracle.cells_turned_occupied(std::vector<std::uint8_t>(3, 0)).empty());
+}
+
+TEST(MapOracle, RecheckOfAFreeConfigurationEqualsTheFullCheck) {
+  RobotConfig robot;
+  ASSERT_TRUE(robot_preset("ur10e", &robot));
+  // All free, and large enough to hold the arm in most configurations.
+  VoxelGrid map({Eigen::Vector3d(-1.5, -1.5, -0.3), Eigen::Vector3d(1.5, 1.5, 1.7)}, 0.04);
+  std::fill(map.mutable_states().begin(), map.mutable_states().end(), VoxelGrid::kFree);
+  const ArmMapCheckConfig check{.margin_m = 0.03};
+  ArmMapChecker checker(map, check);
+  const Pose X_FS = Pose(Eigen::Translation3d(0.0, 0.0, 0.05));
+  MapOracle oracle(checker, robot, X_FS);
+
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> angle(-kPi, kPi);
+  std::vector<JointVector> free_before;
+  while (free_before.size() < 400) {
+    JointVector q;
+    for (double& v : q) v = angle(rng);
+    if (oracle.check(q).status == ConfigStatus::kFree) free_before.push_back(q);
+  }
+  // Some voxels turn occupied: scattered ones, and blocks of them where the arm often is.
+  const std::vector<std::uint8_t> was(map.states().begin(), map.states().end());
+  for (std::size_t i = 0; i < map.size(); ++i)
+    if (rng() % 3000 == 0) map.mutable_states()[i] = VoxelGrid::kOccupied;
+  for (int k = 0; k < 6; ++k) {
+    const Eigen::Vector3i c(20 + static_cast<int>(rng() % 35), 20 + static_cast<int>(rng() % 35),
+                            8 + static_cast<int>(rng() % 30));
+    for (int dz = 0; dz < 3; ++dz)
+      for (int dy = 0; dy < 3; ++dy)
+        for (int dx = 0; dx < 3; ++dx)
+          map.mutable_states()[map.index(c + Eigen::Vector3i(dx, dy, dz))] = VoxelGrid::kOccupied;
+  }
+  checker.refresh();
+  oracle.note_turned_occupied(was);
+  ASSERT_FALSE(oracle.blocked_cells().empty());
+
+  int still_free = 0, now_blocked = 0;
+  for (const JointVector& q : free_before) {
+    std::vector<std::uint32_t> full_cells, re_cells;
+    const ConfigCheck full = oracle.check_with_cells(q, &full_cells);
+    const ConfigCheck re = oracle.recheck_with_cells(q, &re_cells);
+    EXPECT_EQ(re.status, full.status);
+    EXPECT_EQ(re.witness, full.witness);
+    EXPECT_EQ(re_cells, full_cells);
+    (full.status == ConfigStatus::kFree ? still_free : now_blocked) += 1;
+  }
+  // Both outcomes occur, so the shortcut was taken and refused.
+  EXPECT_GT(still_free, 20);
+  EXPECT_GT(now_blocked, 20);
 }
 
 }  // namespace
