@@ -252,19 +252,19 @@ inline float fast_atan2(float y, float x) {
 // The segments from one position's candidate targets, ready to walk, as columns (SoA, so that
 // set_up_segments() vectorises; 8 entries of padding past the n segments, which the vector
 // walk loads). Segment c runs from o[c], direction d[c] (voxel units; o + d
-// is the position); inv[c] the reciprocals of d (1e300 for a zero component, walked as
-// positive) and inv_abs their magnitudes; v0 the start voxel; t_box where it enters the
-// position's free box; state kWalk, or the answer when it needs no walk.
+// is the position); i[c] the reciprocals of d (1e300 for a zero component, walked as
+// positive); v the start voxel; t_box where it enters the position's free box; state kWalk, or
+// the answer when it needs no walk. Only what the walks read: the columns are written for
+// every candidate and read back once (~130 bytes a segment, which spill from L1), so values
+// the walks can derive (|i|, the first boundary crossings) are computed there instead.
 struct Segments {
   enum : std::uint8_t { kWalk = 0, kClear = 1, kBlocked = 2 };
-  std::vector<double> tx, ty, tz, l2, length_m;  // the target, |position - tp|
-  std::vector<double> ox, oy, oz, dx, dy, dz, ix, iy, iz, ax, ay, az, t_box;
-  std::vector<double> cx, cy, cz;  // the first voxel boundary crossing on each axis
+  std::vector<double> tx, ty, tz, length_m;  // the target, |position - tp|
+  std::vector<double> ox, oy, oz, dx, dy, dz, ix, iy, iz, t_box;
   std::vector<std::int32_t> vx, vy, vz, octant, state;
 
   void resize(std::size_t n) {
-    for (auto* v : {&tx, &ty, &tz, &l2, &length_m, &ox, &oy,    &oz, &dx, &dy, &dz,
-                    &ix, &iy, &iz, &ax, &ay,       &az, &t_box, &cx, &cy, &cz})
+    for (auto* v : {&tx, &ty, &tz, &length_m, &ox, &oy, &oz, &dx, &dy, &dz, &ix, &iy, &iz, &t_box})
       v->resize(n + 8);
     for (auto* v : {&vx, &vy, &vz, &octant, &state}) v->resize(n + 8);
   }
@@ -436,10 +436,9 @@ INSITU_HOT void set_up_segments_main(
     const double* __restrict ty, const double* __restrict tz, const double* __restrict L,
     double* __restrict ox, double* __restrict oy, double* __restrict oz, double* __restrict dx,
     double* __restrict dy, double* __restrict dz, double* __restrict ix, double* __restrict iy,
-    double* __restrict iz, double* __restrict ax, double* __restrict ay, double* __restrict az,
-    double* __restrict tb, double* __restrict cx, double* __restrict cy, double* __restrict cz,
-    std::int32_t* __restrict vx, std::int32_t* __restrict vy, std::int32_t* __restrict vz,
-    std::int32_t* __restrict oct, std::int32_t* __restrict state) {
+    double* __restrict iz, double* __restrict tb, std::int32_t* __restrict vx,
+    std::int32_t* __restrict vy, std::int32_t* __restrict vz, std::int32_t* __restrict oct,
+    std::int32_t* __restrict state) {
   constexpr double kHuge = 1e300;
   const double occlusion_start_m = k_.occlusion_start_m, inv_res = k_.inv_res;
   const double px = k_.px, py = k_.py, pz = k_.pz, ex = k_.ex, ey = k_.ey, ez = k_.ez;
@@ -470,13 +469,7 @@ INSITU_HOT void set_up_segments_main(
     ix[c] = i_x;
     iy[c] = i_y;
     iz[c] = i_z;
-    ax[c] = std::abs(i_x);
-    ay[c] = std::abs(i_y);
-    az[c] = std::abs(i_z);
     oct[c] = (d_x >= 0.0 ? 0 : 1) | (d_y >= 0.0 ? 0 : 2) | (d_z >= 0.0 ? 0 : 4);
-    cx[c] = (v_x + (d_x >= 0.0 ? 1 : 0) - o_x) * i_x;
-    cy[c] = (v_y + (d_y >= 0.0 ? 1 : 0) - o_y) * i_y;
-    cz[c] = (v_z + (d_z >= 0.0 ? 1 : 0) - o_z) * i_z;
     // The box holds the position, so from where the segment enters it the rest lies in it.
     const double tbx = ((d_x >= 0.0 ? lox : hix) - o_x) * i_x;
     const double tby = ((d_y >= 0.0 ? loy : hiy) - o_y) * i_y;
@@ -505,7 +498,7 @@ INSITU_HOT void set_up_segments(const Scratch& sc, bool unknown_occludes, std::s
   double* __restrict tx = g.tx.data();
   double* __restrict ty = g.ty.data();
   double* __restrict tz = g.tz.data();
-  double* __restrict l2 = g.l2.data();
+  double* __restrict L = g.length_m.data();  // |position - tp|^2 first
   for (std::size_t c = 0; c < count; ++c) {
     const std::uint32_t i = cand[c];
     tx[c] = position_W[3 * i];
@@ -515,10 +508,9 @@ INSITU_HOT void set_up_segments(const Scratch& sc, bool unknown_occludes, std::s
   const double px = p_W[0], py = p_W[1], pz = p_W[2];
   for (std::size_t c = 0; c < count; ++c) {
     const double wx = px - tx[c], wy = py - ty[c], wz = pz - tz[c];
-    l2[c] = wx * wx + wy * wy + wz * wz;
+    L[c] = wx * wx + wy * wy + wz * wz;
   }
-  double* __restrict L = g.length_m.data();
-  square_roots(count, l2, L);
+  square_roots(count, L, L);
 
   double* ox = g.ox.data();
   double* oy = g.oy.data();
@@ -529,9 +521,6 @@ INSITU_HOT void set_up_segments(const Scratch& sc, bool unknown_occludes, std::s
   double* ix = g.ix.data();
   double* iy = g.iy.data();
   double* iz = g.iz.data();
-  double* ax = g.ax.data();
-  double* ay = g.ay.data();
-  double* az = g.az.data();
   double* tb = g.t_box.data();
   std::int32_t* vx = g.vx.data();
   std::int32_t* vy = g.vy.data();
@@ -559,8 +548,8 @@ INSITU_HOT void set_up_segments(const Scratch& sc, bool unknown_occludes, std::s
                          nx,
                          ny,
                          nz};
-  set_up_segments_main(count, k, tx, ty, tz, L, ox, oy, oz, dx, dy, dz, ix, iy, iz, ax, ay, az, tb,
-                       g.cx.data(), g.cy.data(), g.cz.data(), vx, vy, vz, oct, state);
+  set_up_segments_main(count, k, tx, ty, tz, L, ox, oy, oz, dx, dy, dz, ix, iy, iz, tb, vx, vy, vz,
+                       oct, state);
   for (std::size_t c = 0; c < count; ++c) {
     if (state[c] != 3) continue;
     double o[3] = {ox[c], oy[c], oz[c]}, d[3] = {dx[c], dy[c], dz[c]};
@@ -592,11 +581,7 @@ INSITU_HOT void set_up_segments(const Scratch& sc, bool unknown_occludes, std::s
     dx[c] = d[0], dy[c] = d[1], dz[c] = d[2];
     vx[c] = v[0], vy[c] = v[1], vz[c] = v[2];
     ix[c] = inv[0], iy[c] = inv[1], iz[c] = inv[2];
-    ax[c] = std::abs(inv[0]), ay[c] = std::abs(inv[1]), az[c] = std::abs(inv[2]);
     oct[c] = (d[0] >= 0.0 ? 0 : 1) | (d[1] >= 0.0 ? 0 : 2) | (d[2] >= 0.0 ? 0 : 4);
-    g.cx[c] = (v[0] + (d[0] >= 0.0 ? 1 : 0) - o[0]) * inv[0];
-    g.cy[c] = (v[1] + (d[1] >= 0.0 ? 1 : 0) - o[1]) * inv[1];
-    g.cz[c] = (v[2] + (d[2] >= 0.0 ? 1 : 0) - o[2]) * inv[2];
     tb[c] = t_box;
     state[c] = t_box <= 0.0 ? Segments::kClear : Segments::kWalk;
   }
@@ -616,7 +601,7 @@ segment_clear(const Scratch& sc, const Segments& g, std::size_t c) {
   const double ox = g.ox[c], oy = g.oy[c], oz = g.oz[c];
   const double dx = g.dx[c], dy = g.dy[c], dz = g.dz[c];
   const double ix = g.ix[c], iy = g.iy[c], iz = g.iz[c];
-  const double ax = g.ax[c], ay = g.ay[c], az = g.az[c];
+  const double ax = std::abs(ix), ay = std::abs(iy), az = std::abs(iz);
   const double t_box = g.t_box[c];
   const int nx = sc.dims[0], ny = sc.dims[1], nz = sc.dims[2];
   const int octant = g.octant[c];
@@ -627,8 +612,8 @@ segment_clear(const Scratch& sc, const Segments& g, std::size_t c) {
   const std::uint8_t* forward = sc.forward_free.data() + static_cast<std::size_t>(octant) * sc.bricks;
   const std::uint64_t* masks = sc.brick_mask.data();
   int vx = g.vx[c], vy = g.vy[c], vz = g.vz[c];
-  double tx = g.cx[c], ty = g.cy[c], tz = g.cz[c];
-  bool crossings = true;  // tx, ty, tz hold the next crossings of the current voxel
+  double tx = 0.0, ty = 0.0, tz = 0.0;
+  bool crossings = false;  // tx, ty, tz hold the next crossings of the current voxel
   for (;;) {
     const int bx = vx >> kBrickShift, by = vy >> kBrickShift, bz = vz >> kBrickShift;
     std::ptrdiff_t bi = bx + bsy * by + bsz * bz;
@@ -771,8 +756,8 @@ INSITU_AVX512_INLINE void refill_lanes(WalkLanes& w, __mmask8 free_lanes, const 
   pos += static_cast<std::size_t>(__builtin_popcount(free_lanes));
   w.active = static_cast<__mmask8>(
       w.active | (got & _mm256_cmpeq_epi32_mask(state, _mm256_set1_epi32(Segments::kWalk))));
-  // The crossings of a new segment are computed at its first voxel step, by the same
-  // expression as set_up_segments()'s (so they equal Segments::cx, cy, cz).
+  // The crossings of a new segment are computed at its first voxel step, as segment_clear()
+  // computes them.
   w.crossings = static_cast<__mmask8>(w.crossings & ~free_lanes);
 }
 
