@@ -356,7 +356,7 @@ Rgb8Image coverage_plot(const std::vector<const GroupFigures*>& groups, const st
   int legend_width = 0;
   for (const GroupFigures* g : groups)
     legend_width = std::max(legend_width, Canvas::text_width(g->planner));
-  const int left = 70, right = width - legend_width - 60, top = 50, bottom = height - 60;
+  const int left = 70, right = width - legend_width - 60, top = 76, bottom = height - 60;
   std::size_t longest = 1;
   for (const GroupFigures* g : groups) longest = std::max(longest, g->mean_coverage.size());
   const int max_scan = static_cast<int>(longest);
@@ -382,9 +382,10 @@ Rgb8Image coverage_plot(const std::vector<const GroupFigures*>& groups, const st
   }
   canvas.line(left, bottom, right, bottom, black, 1);
   canvas.line(left, top, left, bottom, black, 1);
+  // The title on the first line, the axis name on the second, above the axis.
   canvas.text(left, 14, title, black);
   canvas.text((left + right) / 2 - Canvas::text_width("scans") / 2, bottom + 34, "scans", black);
-  canvas.text(8, top - 30, "coverage", black);
+  canvas.text(8, top - 28, "coverage", black);
   // The lines and the legend.
   for (std::size_t k = 0; k < groups.size(); ++k) {
     const Rgb& c = kPalette[k % std::size(kPalette)];
