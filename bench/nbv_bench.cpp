@@ -28,6 +28,7 @@
 #include <numeric>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <benchmark/benchmark.h>
@@ -157,25 +158,37 @@ void BM_Reference(benchmark::State& state) {
 }
 BENCHMARK(BM_Reference)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 
+/// Runs a() then b() once per benchmark iteration, so that both see the same machine load;
+/// returns their median times, ms.
+template <class A, class B>
+std::pair<double, double> alternate_medians(benchmark::State& state, A&& a, B&& b) {
+  std::vector<double> ms_a, ms_b;
+  for (auto _ : state) {
+    auto start = std::chrono::steady_clock::now();
+    a();
+    ms_a.push_back(ms_since(start));
+    start = std::chrono::steady_clock::now();
+    b();
+    ms_b.push_back(ms_since(start));
+  }
+  const auto median = [](std::vector<double>& ms) {
+    std::sort(ms.begin(), ms.end());
+    return ms[ms.size() / 2];
+  };
+  return {median(ms_a), median(ms_b)};
+}
+
 void BM_Speedup(benchmark::State& state) {
   Fixture& f = fixture();
   const TargetSet targets = subset(f.all, 2000);
   ViewVoter one(Parallelism{1}), two(Parallelism{2});
   ViewTensor tensor(f.space.sphere_count());
-  std::vector<double> ms1, ms2;
-  for (auto _ : state) {
-    auto start = std::chrono::steady_clock::now();
-    one.vote(targets, f.map, f.space, f.config, &tensor);
-    ms1.push_back(ms_since(start));
-    start = std::chrono::steady_clock::now();
-    two.vote(targets, f.map, f.space, f.config, &tensor);
-    ms2.push_back(ms_since(start));
-  }
-  std::sort(ms1.begin(), ms1.end());
-  std::sort(ms2.begin(), ms2.end());
-  state.counters["ms_1_thread"] = ms1[ms1.size() / 2];
-  state.counters["ms_2_threads"] = ms2[ms2.size() / 2];
-  state.counters["speedup"] = ms1[ms1.size() / 2] / ms2[ms2.size() / 2];
+  const auto [ms1, ms2] = alternate_medians(
+      state, [&] { one.vote(targets, f.map, f.space, f.config, &tensor); },
+      [&] { two.vote(targets, f.map, f.space, f.config, &tensor); });
+  state.counters["ms_1_thread"] = ms1;
+  state.counters["ms_2_threads"] = ms2;
+  state.counters["speedup"] = ms1 / ms2;
 }
 BENCHMARK(BM_Speedup)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
@@ -186,18 +199,9 @@ void BM_Walks(benchmark::State& state) {
   ViewVoter vector(parallelism), scalar(parallelism);
   scalar.set_vector_walk(false);
   ViewTensor tensor_vector(f.space.sphere_count()), tensor_scalar(f.space.sphere_count());
-  std::vector<double> ms_vector, ms_scalar;
-  for (auto _ : state) {
-    auto start = std::chrono::steady_clock::now();
-    vector.vote(targets, f.map, f.space, f.config, &tensor_vector);
-    ms_vector.push_back(ms_since(start));
-    start = std::chrono::steady_clock::now();
-    scalar.vote(targets, f.map, f.space, f.config, &tensor_scalar);
-    ms_scalar.push_back(ms_since(start));
-  }
-  std::sort(ms_vector.begin(), ms_vector.end());
-  std::sort(ms_scalar.begin(), ms_scalar.end());
-  const double v = ms_vector[ms_vector.size() / 2], s = ms_scalar[ms_scalar.size() / 2];
+  const auto [v, s] = alternate_medians(
+      state, [&] { vector.vote(targets, f.map, f.space, f.config, &tensor_vector); },
+      [&] { scalar.vote(targets, f.map, f.space, f.config, &tensor_scalar); });
   state.counters["ms_vector"] = v;
   state.counters["ms_scalar"] = s;
   state.counters["vector_over_scalar"] = s / v;
