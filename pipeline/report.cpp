@@ -25,6 +25,16 @@ const char* to_string(Termination termination) {
   return "?";
 }
 
+namespace {
+
+/// The median of `sorted` (ascending, not empty): the mean of the middle two for an even count.
+double median_of_sorted(const std::vector<double>& sorted) {
+  const std::size_t n = sorted.size();
+  return n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]);
+}
+
+}  // namespace
+
 nlohmann::ordered_json to_json(const RunReport& report) {
   using json = nlohmann::ordered_json;
   json scans = json::array();
@@ -74,9 +84,8 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   if (!report.compute_ms.empty()) {
     std::vector<double> sorted = report.compute_ms;
     std::sort(sorted.begin(), sorted.end());
-    const std::size_t n = sorted.size();
-    compute = {{"iterations", n},
-               {"median_ms", n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2])},
+    compute = {{"iterations", sorted.size()},
+               {"median_ms", median_of_sorted(sorted)},
                {"max_ms", sorted.back()}};
   }
   json roadmap = json::object();
@@ -87,8 +96,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
       for (std::size_t i = 1; i < report.roadmap_ms.size(); ++i) updates.push_back(ms_of(i));
       if (updates.empty()) return;
       std::sort(updates.begin(), updates.end());
-      const std::size_t n = updates.size();
-      roadmap[median_key] = n % 2 ? updates[n / 2] : 0.5 * (updates[n / 2 - 1] + updates[n / 2]);
+      roadmap[median_key] = median_of_sorted(updates);
       if (max_key != nullptr) roadmap[max_key] = updates.back();
     };
     roadmap["build_ms"] = report.roadmap_ms.front();
