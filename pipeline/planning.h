@@ -60,10 +60,10 @@ struct PlanningConfig {
   /// as the underside of the chair's seat (the paper's robot scanned it, section 6.2), are then
   /// modelled instead of being given up while the viewpoints of the 15% rule aim at targets
   /// the arm cannot reach. 0 (or anything not below min_fraction) turns it off; only planners
-  /// with such a share (the paper's) have the second tier. Off by default: at 0.05 it took the
-  /// chair from 0.62 to 0.64 coverage, but together with the registration gate it kept the
-  /// table taking ever smaller modeling views (coverage 0.995, ~1060 targets left) until
-  /// max_scans instead of ending.
+  /// with such a share (the paper's) have the second tier. Off by default: at 0.05, with the
+  /// registration gate, it keeps the table taking ever smaller modeling views (coverage 0.995,
+  /// ~1060 targets left) until max_scans instead of ending, and with the current view space
+  /// it does not help the chair (0.573 at seed 1, against 0.586 without it).
   double fallback_min_fraction = 0.0;
   std::uint64_t seed = 1;
 };

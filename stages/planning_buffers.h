@@ -62,8 +62,6 @@ struct RobotState {
   int node = -1;
 };
 
-/// The SBIC-PRM roadmap, persistent across iterations (roadmap_update builds it on its first
-/// run and updates it incrementally after).
 /// Where one run of the roadmap_update stage spent its time, ms.
 struct RoadmapPhases {
   /// SBIC-PRM's build (the first run) or its incremental update: re-checking L_u, the unknown
@@ -76,6 +74,8 @@ struct RoadmapPhases {
   double bridges_ms = 0.0;
 };
 
+/// The SBIC-PRM roadmap, persistent across iterations (roadmap_update builds it on its first
+/// run and updates it incrementally after).
 struct Roadmap {
   std::shared_ptr<SbicPrm> prm;  // shared: buffers must be copyable (std::any)
   int robot_node = -1;   ///< the node of RobotState after this iteration's update
