@@ -189,7 +189,9 @@ TEST(NbvStage, ReselectOffersTheViewpointsOfASmallerShare) {
   for (std::size_t k = 0; k < views.views.size(); ++k) {
     const Viewpoint& v = views.views[k];
     EXPECT_GT(v.votes, 5u);  // > 5% of 110
-    if (k > 0) EXPECT_LE(v.votes, views.views[k - 1].votes);
+    if (k > 0) {
+      EXPECT_LE(v.votes, views.views[k - 1].votes);
+    }
     EXPECT_EQ(v.votes, nbv.tensor().votes()[v.flat_index]);
     underside += sees_underside(v) ? 1 : 0;
     above_15 += v.votes > 16 ? 1 : 0;
