@@ -5,6 +5,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include <Eigen/Core>
+
 #include "schemas/pose.h"
 #include "schemas/range_image.h"
 
@@ -18,5 +20,15 @@ namespace insitu {
 std::size_t range_image_to_points(const RangeImage& image, const ScannerConfig& scanner,
                                   const Pose& X_WS, const Aabb& box_W, double margin_m,
                                   float* xyz_W, std::uint32_t* pixel);
+
+/// PCA normal at pixel (row, col) of a range image's points p_S (scanner frame, width x height,
+/// row-major; hit[j] != 0 where pixel j has a return): over the returns of the (2 window + 1)^2
+/// pixels around it that lie within sqrt(radius2) of its point, itself included. Oriented
+/// towards the scanner origin. Returns false, leaving the outputs alone, with fewer than
+/// min_neighbours such returns or a degenerate spread. If plane_offset_m is not null it gets
+/// n · (mean − p): how far along the normal the neighbours' mean plane lies from the point.
+bool window_normal(const Eigen::Vector3f* p_S, const std::uint8_t* hit, int width, int height,
+                   int row, int col, int window, float radius2, int min_neighbours,
+                   Eigen::Vector3f* normal_S, float* plane_offset_m = nullptr);
 
 }  // namespace insitu

@@ -23,15 +23,20 @@ RegisterConfig perception_register_config(const std::optional<PoseSigma>& pose_s
 
 Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
                        const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism,
-                       std::optional<PoseSigma> pose_sigma)
+                       std::optional<PoseSigma> pose_sigma, bool refine_poses)
     : scanner_(scanner),
+      refine_poses_(refine_poses),
       ingest_(scanner, object_bbox),
       register_(perception_register_config(pose_sigma)),
       map_update_(scanner, robot ? *robot : RobotConfig{},
                   MapUpdateConfig{.filter_robot_body = robot != nullptr}, parallelism,
-                  "registration"),
-      integrate_(scanner, object_bbox, IntegrateConfig{}, parallelism),
-      targets_(scanner, object_bbox, TargetConfig{}, parallelism),
+                  refine_poses ? "refined" : "registration"),
+      integrate_(scanner, object_bbox, IntegrateConfig{}, parallelism,
+                 refine_poses ? IntegrateStageBuffers{.registration = "refined", .scan_poses = "scan_poses"}
+                              : IntegrateStageBuffers{}),
+      refine_(scanner, MultiViewConfig{}, object_bbox, pose_sigma, parallelism),
+      targets_(scanner, object_bbox, TargetConfig{}, parallelism,
+               TargetStageBuffers{.registration = refine_poses ? "refined" : "registration"}),
       mesh_(MeshConfig{}, MeshStageBuffers{}, parallelism),
       scheduler_(parallelism) {
   buffers_.emplace<Scan>("scan");
@@ -40,15 +45,22 @@ Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& work
   model.enable_normals();
   model.enable_counts();
   buffers_.emplace<ScanRegistration>("registration");
+  buffers_.emplace<ScanRegistration>("refined");
+  buffers_.emplace<ScanPoses>("scan_poses");
   buffers_.emplace<PointSet>("registered_points");
   buffers_.emplace<VoxelGrid>("map", workspace.box, workspace.resolution_m);
   buffers_.emplace<TargetSet>("targets");
   buffers_.emplace<MeshResult>("mesh");
-  register_graph_ = std::make_unique<StageGraph>(std::vector<Stage*>{&ingest_, &register_},
+  std::vector<Stage*> registration{&ingest_, &register_};
+  std::set<std::string> update_inputs{"scan", "registration"};
+  if (refine_poses) {
+    registration.push_back(&refine_);
+    update_inputs = {"scan", "refined", "scan_poses"};
+  }
+  register_graph_ = std::make_unique<StageGraph>(std::move(registration),
                                                  std::set<std::string>{"scan", "model"});
   update_graph_ = std::make_unique<StageGraph>(
-      std::vector<Stage*>{&map_update_, &integrate_, &targets_},
-      std::set<std::string>{"scan", "registration"});
+      std::vector<Stage*>{&map_update_, &integrate_, &targets_}, std::move(update_inputs));
   mesh_graph_ = std::make_unique<StageGraph>(std::vector<Stage*>{&mesh_},
                                              std::set<std::string>{"model"});
 }

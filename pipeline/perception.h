@@ -29,6 +29,7 @@
 #include "stages/integrate.h"
 #include "stages/map_update.h"
 #include "stages/mesh_reconstruction.h"
+#include "stages/multiview_refine.h"
 #include "stages/register.h"
 #include "stages/stage.h"
 #include "stages/targets.h"
@@ -54,9 +55,12 @@ class Perception {
   /// robot model: then every return is mapped). `pose_sigma`, when given, is how far off the
   /// reported scanner poses may be: a registration correction beyond
   /// perception_register_config() of it is implausible and the reported pose is kept.
+  /// `refine_poses` adds the multi-view refinement (stage "refine", stages/multiview_refine.h)
+  /// after registration: every scan's pose is re-estimated with all the others after each
+  /// scan, and the model is integrated again when earlier poses move.
   Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
              const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism,
-             std::optional<PoseSigma> pose_sigma = std::nullopt);
+             std::optional<PoseSigma> pose_sigma = std::nullopt, bool refine_poses = false);
 
   /// Registers `scan` to the model, then updates the map, the model and the targets.
   PerceptionStep add(const Scan& scan);
@@ -85,14 +89,21 @@ class Perception {
   const TargetSet& targets() const { return buffers_.get<TargetSet>("targets"); }
   const MeshResult& mesh_result() const { return buffers_.get<MeshResult>("mesh"); }
   /// The scanner pose registration settled on for the last scan.
-  const Pose& registered_X_WS() const { return buffers_.get<ScanRegistration>("registration").X_WS; }
+  const Pose& registered_X_WS() const {
+    return buffers_.get<ScanRegistration>(refine_poses_ ? "refined" : "registration").X_WS;
+  }
+  /// The multi-view refinement's views: the scans that saw the object, with their poses as
+  /// refined after the last scan. Empty unless refine_poses.
+  const MultiViewRefinement& views() const { return refine_.refinement(); }
 
  private:
   ScannerConfig scanner_;
+  bool refine_poses_;
   IngestStage ingest_;
   RegisterStage register_;
   MapUpdateStage map_update_;
   IntegrateStage integrate_;
+  RefineStage refine_;
   TargetStage targets_;
   MeshStage mesh_;
   BufferStore buffers_;

@@ -28,7 +28,7 @@ RunReport run_process(const ProcessOptions& options) {
     throw InputError(options.out_dir.string(), "--out", "cannot create the output folder");
 
   Perception perception(dataset.scanner, dataset.workspace, dataset.object_bbox, nullptr,
-                        Parallelism{options.threads}, dataset.pose_sigma);
+                        Parallelism{options.threads}, dataset.pose_sigma, options.refine_poses);
   TraceRecorder trace;
   Progress progress("process", progress_mode(options.quiet, stderr));
   RunReport report;

@@ -13,6 +13,9 @@ struct ProcessOptions {
   std::filesystem::path out_dir;
   int threads = 2;
   bool quiet = false;
+  /// Re-estimate every scan's pose with all the others (Perception's refine_poses): a dataset
+  /// recorded by `scan --refine-poses` gives the same model only with it.
+  bool refine_poses = false;
 };
 
 /// Reads and checks the whole dataset first (every PNG), so bad input writes nothing; then runs

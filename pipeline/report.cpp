@@ -44,6 +44,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   // The worst registration error of the scans whose points joined the model (the model grew):
   // a scan that added nothing cannot have displaced any part of it.
   std::optional<double> worst_object_m, worst_rotation_rad;
+  std::optional<double> worst_final_object_m, worst_final_rotation_rad;
   int model_points_before = 0;
   for (const ScanRecord& s : report.scans) {
     json joint_deg = json::array();
@@ -65,10 +66,16 @@ nlohmann::ordered_json to_json(const RunReport& report) {
     };
     if (s.reported_error) record["reported_error"] = pose_error(*s.reported_error);
     if (s.registration_error) record["registration_error"] = pose_error(*s.registration_error);
+    if (s.final_error) record["final_error"] = pose_error(*s.final_error);
     if (s.registration_error && s.model_points > model_points_before) {
       worst_object_m = std::max(worst_object_m.value_or(0.0), s.registration_error->object_m);
       worst_rotation_rad =
           std::max(worst_rotation_rad.value_or(0.0), s.registration_error->rotation_rad);
+    }
+    if (s.final_error && s.model_points > model_points_before) {
+      worst_final_object_m = std::max(worst_final_object_m.value_or(0.0), s.final_error->object_m);
+      worst_final_rotation_rad =
+          std::max(worst_final_rotation_rad.value_or(0.0), s.final_error->rotation_rad);
     }
     model_points_before = s.model_points;
     if (s.view_votes) record["view_votes"] = *s.view_votes;
@@ -123,6 +130,9 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   if (worst_object_m)
     totals["max_registration_error"] = {{"object_mm", *worst_object_m * 1e3},
                                         {"rotation_deg", rad_to_deg(*worst_rotation_rad)}};
+  if (worst_final_object_m)
+    totals["max_final_error"] = {{"object_mm", *worst_final_object_m * 1e3},
+                                 {"rotation_deg", rad_to_deg(*worst_final_rotation_rad)}};
   json out = {{"scene", report.scene},
               {"planner", report.planner},
               {"seed", report.seed},

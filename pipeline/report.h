@@ -43,7 +43,12 @@ struct ScanRecord {
     double rotation_rad = 0.0;
   };
   std::optional<PoseError> reported_error;      ///< the robot's reported pose
-  std::optional<PoseError> registration_error;  ///< the pose after registration
+  /// The pose its points were first integrated with: after registration and the multi-view
+  /// refinement of its own step.
+  std::optional<PoseError> registration_error;
+  /// The pose at the end of the run, after the last multi-view refinement: the one the written
+  /// model holds its points at. Only for the scans that took part in the refinement.
+  std::optional<PoseError> final_error;
   /// Why this view was chosen: for a modeling scan, the target patches its viewpoint was voted
   /// for by (and the target count at the time) or view_gain; for an exploration scan, its expected gain.
   std::optional<int> view_votes;

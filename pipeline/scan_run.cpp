@@ -173,7 +173,7 @@ RunReport run_scan(const ScanOptions& options) {
   Scheduler scheduler(parallelism);
 
   Perception perception(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot,
-                        parallelism, pose_sigma);
+                        parallelism, pose_sigma, options.refine_poses);
   PlanningConfig planning_config;
   planning_config.seed = options.seed;
   planning_config.planner = options.planner;
@@ -240,6 +240,7 @@ RunReport run_scan(const ScanOptions& options) {
   };
 
   std::optional<Pose> E_0;  // the initial scan's world-to-model map, where the truth is known
+  std::vector<std::optional<Pose>> true_X_WS;  // by scan index, where the truth is known
   // One scan: move along `path` (empty: stay), scan, record, perceive; its report entry.
   // Returns nothing when the motion failed or ended elsewhere than commanded (the fault is in
   // report.faults).
@@ -296,6 +297,16 @@ RunReport run_scan(const ScanOptions& options) {
       const Eigen::Vector3d c_W = scene.object_bbox.center();
       entry.reported_error = relative_pose_error(taken.X_WS, X_true, *E_0, c_W);
       entry.registration_error = relative_pose_error(X_used, X_true, *E_0, c_W);
+      true_X_WS.resize(static_cast<std::size_t>(entry.index) + 1);
+      true_X_WS[static_cast<std::size_t>(entry.index)] = X_true;
+      // The multi-view refinement (if on) has moved the earlier views too: their final errors.
+      const MultiViewRefinement& views = perception.views();
+      for (std::size_t k = 0; k < views.size(); ++k) {
+        const auto i = static_cast<std::size_t>(views.scan_index(k));
+        if (i >= true_X_WS.size() || !true_X_WS[i]) continue;
+        ScanRecord& record = i == static_cast<std::size_t>(entry.index) ? entry : report.scans.at(i);
+        record.final_error = relative_pose_error(views.pose(k), *true_X_WS[i], *E_0, c_W);
+      }
     }
     if (evaluator) entry.coverage = evaluator->evaluate(perception.model()).coverage;
     if (std::optional<FaultRecord> fault = empty_scans.observe(taken.image, entry.index))

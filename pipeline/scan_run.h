@@ -31,6 +31,9 @@ struct ScanOptions {
   /// --resume: continue the run recorded in out_dir/dataset (pipeline/resume.h) instead of
   /// starting afresh; --max-scans counts the recorded scans too.
   bool resume = false;
+  /// Re-estimate every scan's pose with all the others after each scan (Perception's
+  /// refine_poses; stages/multiview_refine.h). A resumed run must be given the same.
+  bool refine_poses = false;
 };
 
 /// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.

@@ -6,7 +6,9 @@
 #include <stdexcept>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 
+#include "kernels/range_to_points.h"
 #include "schemas/range_image.h"
 #include "stages/register.h"
 
@@ -21,6 +23,7 @@ bool IntegrateConfig::is_valid(std::string* error) const {
   if (normal_window_px < 1) return fail("normal_window_px must be >= 1");
   if (!(normal_radius_m > 0.0)) return fail("normal_radius_m must be > 0");
   if (min_normal_neighbours < 3) return fail("min_normal_neighbours must be >= 3");
+  if (!(reintegrate_threshold_m > 0.0)) return fail("reintegrate_threshold_m must be > 0");
   return true;
 }
 
@@ -40,6 +43,7 @@ IntegrateStage::IntegrateStage(const ScannerConfig& scanner, const Aabb& object_
 std::vector<std::string> IntegrateStage::reads() const {
   std::vector<std::string> r{names_.scan};
   if (!names_.registration.empty()) r.push_back(names_.registration);
+  if (!names_.scan_poses.empty()) r.push_back(names_.scan_poses);
   r.push_back(names_.model);
   return r;
 }
@@ -51,7 +55,35 @@ void IntegrateStage::run(BufferStore& buffers) {
   const Pose X_WS = names_.registration.empty()
                         ? scan.X_WS
                         : buffers.get<ScanRegistration>(names_.registration).X_WS;
-  integrate(scan.image, X_WS, buffers.get<PointSet>(names_.model));
+  PointSet& model = buffers.get<PointSet>(names_.model);
+  reintegrated_ = false;
+  if (names_.scan_poses.empty()) {
+    integrate(scan.image, X_WS, model);
+    return;
+  }
+  reintegrate_if_moved(buffers.get<ScanPoses>(names_.scan_poses), model);
+  integrate(scan.image, X_WS, model);
+  if (stats_.inside_bbox > 0) kept_.push_back(Integrated{scan.index, scan.image, X_WS});
+}
+
+void IntegrateStage::reintegrate_if_moved(const ScanPoses& poses, PointSet& model) {
+  const Eigen::Vector3d c = object_bbox_.center();
+  const double half_diagonal_m = 0.5 * object_bbox_.size().norm();
+  const auto moved = [&](const Integrated& scan) {
+    const Pose* now = poses.find(scan.scan_index);
+    if (now == nullptr) return false;
+    const Pose delta = *now * scan.X_WS.inverse();
+    const double change_m =
+        Eigen::AngleAxisd(delta.linear()).angle() * half_diagonal_m + (delta * c - c).norm();
+    return change_m > config_.reintegrate_threshold_m;
+  };
+  if (std::none_of(kept_.begin(), kept_.end(), moved)) return;
+  model = PointSet();
+  for (Integrated& scan : kept_) {
+    if (const Pose* now = poses.find(scan.scan_index)) scan.X_WS = *now;
+    integrate(scan.image, scan.X_WS, model);
+  }
+  reintegrated_ = true;
 }
 
 void IntegrateStage::reindex(const PointSet& model) {
@@ -64,51 +96,6 @@ void IntegrateStage::reindex(const PointSet& model) {
   indexed_size_ = model.size();
 }
 
-namespace {
-
-// PCA normal of the returns around pixel (row, col) within radius of its point (scanner frame),
-// oriented towards the scanner origin. Returns false with too few neighbours.
-bool window_normal(const std::vector<Eigen::Vector3f>& p_S, const std::vector<std::uint8_t>& hit,
-                   int width, int height, int row, int col, int window, float radius2,
-                   int min_neighbours, Eigen::Vector3f* normal_S) {
-  const Eigen::Vector3f& c = p_S[static_cast<std::size_t>(row) * width + col];
-  double n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
-  for (int r = std::max(0, row - window); r <= std::min(height - 1, row + window); ++r)
-    for (int q = std::max(0, col - window); q <= std::min(width - 1, col + window); ++q) {
-      const std::size_t j = static_cast<std::size_t>(r) * width + q;
-      if (!hit[j]) continue;
-      const Eigen::Vector3f d = p_S[j] - c;
-      if (d.squaredNorm() > radius2) continue;
-      const double dx = d.x(), dy = d.y(), dz = d.z();
-      n += 1;
-      sx += dx; sy += dy; sz += dz;
-      sxx += dx * dx; sxy += dx * dy; sxz += dx * dz;
-      syy += dy * dy; syz += dy * dz; szz += dz * dz;
-    }
-  if (n < min_neighbours) return false;
-  const Eigen::Vector3d mean(sx / n, sy / n, sz / n);
-  Eigen::Matrix3d cov;
-  cov(0, 0) = sxx / n - mean.x() * mean.x();
-  cov(0, 1) = sxy / n - mean.x() * mean.y();
-  cov(0, 2) = sxz / n - mean.x() * mean.z();
-  cov(1, 1) = syy / n - mean.y() * mean.y();
-  cov(1, 2) = syz / n - mean.y() * mean.z();
-  cov(2, 2) = szz / n - mean.z() * mean.z();
-  cov(1, 0) = cov(0, 1);
-  cov(2, 0) = cov(0, 2);
-  cov(2, 1) = cov(1, 2);
-  const double trace = cov.trace();
-  if (!(trace > 0.0)) return false;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
-  solver.computeDirect(cov / trace);
-  Eigen::Vector3d nrm = solver.eigenvectors().col(0).normalized();
-  // Scanner frame: the origin is at 0, so the point's direction to the scanner is -c.
-  if (nrm.dot(-c.cast<double>()) < 0.0) nrm = -nrm;
-  *normal_S = nrm.cast<float>();
-  return true;
-}
-
-}  // namespace
 
 void IntegrateStage::integrate(const RangeImage& image, const Pose& X_WS, PointSet& model) {
   const int w = scanner_.width;
@@ -158,7 +145,7 @@ void IntegrateStage::integrate(const RangeImage& image, const Pose& X_WS, PointS
         continue;
       }
       Eigen::Vector3f normal_S;
-      if (!window_normal(p_S_, hit_, w, h, static_cast<int>(row), col, config_.normal_window_px,
+      if (!window_normal(p_S_.data(), hit_.data(), w, h, static_cast<int>(row), col, config_.normal_window_px,
                          radius2, config_.min_normal_neighbours, &normal_S)) {
         state_[i] = 2;
         continue;

@@ -16,6 +16,7 @@
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
 #include "schemas/scan.h"
+#include "schemas/scan_poses.h"
 #include "schemas/scanner_config.h"
 #include "stages/spatial_hash.h"
 #include "stages/stage.h"
@@ -34,6 +35,10 @@ struct IntegrateConfig {
   int normal_window_px = 2;
   double normal_radius_m = 0.01;
   int min_normal_neighbours = 5;
+  /// With a scan_poses buffer: when an earlier scan's pose there has moved since its points
+  /// were integrated by more than this (its rotation times the object box's half-diagonal plus
+  /// the displacement of the box's centre, metres), the model is integrated again. > 0.
+  double reintegrate_threshold_m = 5e-5;
 
   /// True if every field is in range; otherwise false with a message naming the field.
   bool is_valid(std::string* error) const;
@@ -46,6 +51,9 @@ struct IntegrateStageBuffers {
   /// Empty: no such buffer, scan.X_WS is taken as registered.
   std::string registration = "registration";
   std::string model = "model";  ///< PointSet (read and written in place), world frame
+  /// ScanPoses (read, schemas/scan_poses.h): the current poses of earlier scans. Empty: none,
+  /// the model is never integrated again.
+  std::string scan_poses = "";
 };
 
 /// What one integration did with the scan's pixels.
@@ -61,7 +69,7 @@ struct IntegrateStats {
 /// @system
 /// name: integrate
 /// reads:  buffers.scan (Scan), buffers.registration (ScanRegistration, unless the name is
-///         empty), buffers.model (PointSet)
+///         empty), buffers.scan_poses (ScanPoses, if named), buffers.model (PointSet)
 /// writes: buffers.model (PointSet, in place): xyz (world frame, metres), normals (unit,
 ///         outward: towards the scanners that saw them), scan_count (scans that saw the point)
 /// @endsystem
@@ -76,6 +84,12 @@ struct IntegrateStats {
 /// scan_count 1, and later points of the same scan see it. So at most one model point lies in a
 /// cell and no two lie closer than spacing_m. Existing points keep their position and normal
 /// (first seen wins).
+///
+/// With a scan_poses buffer the stage keeps every scan that had a return inside the box (its
+/// image and the pose it was integrated at). Before a new scan, if one of them has a pose in
+/// scan_poses that moved by more than reintegrate_threshold_m, the model is cleared and all of
+/// them are integrated again, in the order they came, each at its pose there (or the one it had,
+/// if it has none): the model is then what integrating every scan at its current pose gives.
 ///
 /// The stage keeps a hash of the model's cells between runs; if the model's size is not what the
 /// stage left it at (another writer, or a new model), it re-indexes the model first.
@@ -100,10 +114,20 @@ class IntegrateStage : public Stage {
   void integrate(const RangeImage& image, const Pose& X_WS, PointSet& model);
 
   const IntegrateStats& last_stats() const { return stats_; }
+  /// True if the last run() integrated the earlier scans again.
+  bool reintegrated() const { return reintegrated_; }
   const IntegrateConfig& config() const { return config_; }
 
  private:
   void reindex(const PointSet& model);
+  // Integrates the kept scans again at their poses in `poses` if one of them has moved.
+  void reintegrate_if_moved(const ScanPoses& poses, PointSet& model);
+
+  struct Integrated {  // a kept scan: its image and the pose it was integrated at
+    int scan_index = 0;
+    RangeImage image;
+    Pose X_WS = Pose::Identity();
+  };
 
   ScannerConfig scanner_;
   Aabb object_bbox_;
@@ -116,6 +140,8 @@ class IntegrateStage : public Stage {
   std::size_t indexed_size_ = 0;   // model size the hash describes
   std::vector<std::int32_t> last_integration_;  // per model point: the run that last counted it
   std::int32_t integration_ = 0;   // runs so far
+  std::vector<Integrated> kept_;   // with a scan_poses buffer only
+  bool reintegrated_ = false;
   // Scratch reused from run to run: the ray table; per pixel, the point in S, then the point and
   // normal in W, whether a return, and its state (0 no return, 1 outside the box, 2 no normal,
   // 3 candidate); the pixels accepted by the merge.

@@ -74,6 +74,10 @@ int main(int argc, char** argv) {
                        "some joint stops the run (a fault in report.json)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  scan_cmd->add_flag("--refine-poses", scan.refine_poses,
+                     "After each scan, re-estimate the poses of all the scans that saw the object "
+                     "together (multi-view refinement) and integrate the model again at them; "
+                     "give it again with --resume");
   scan_cmd->add_flag("--resume", scan.resume,
                      "Continue the run recorded in OUT/dataset (a killed run): re-process its "
                      "scans, restore the arm and the planner, then plan on; --max-scans counts "
@@ -118,6 +122,9 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1, 256));
   process_cmd->add_flag("--quiet", process.quiet, "No progress output");
+  process_cmd->add_flag("--refine-poses", process.refine_poses,
+                        "Re-estimate the scans' poses together after each scan, as scan "
+                        "--refine-poses does");
 
   std::filesystem::path evaluate_scene, evaluate_model;
   double tolerance_m = 0.005;

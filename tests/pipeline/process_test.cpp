@@ -130,6 +130,32 @@ TEST_F(ProcessTest, SameResultAtAnyThreadCount) {
   EXPECT_NEAR(m1.num_triangles(), m2.num_triangles(), 0.02 * m1.num_triangles());
 }
 
+// --refine-poses: the poses are refined together after each scan and the model integrated again
+// at them. The model stays on the true surface, the stage is in the report, and the result does
+// not depend on the thread count.
+TEST_F(ProcessTest, RefinedPosesGiveTheSameModelAtAnyThreadCount) {
+  for (int threads : {1, 2})
+    ASSERT_EQ(run("process " + (root_ / "dataset").string() + " --quiet --refine-poses --threads " +
+                  std::to_string(threads) + " --out " + (root_ / ("r" + std::to_string(threads))).string())
+                  .status,
+              0);
+  std::stringstream a, b;
+  a << std::ifstream(root_ / "r1/model.ply", std::ios::binary).rdbuf();
+  b << std::ifstream(root_ / "r2/model.ply", std::ios::binary).rdbuf();
+  EXPECT_TRUE(a.str() == b.str());
+  const nlohmann::json report = nlohmann::json::parse(std::ifstream(root_ / "r1/report.json"));
+  for (std::size_t i = 0; i < report["scans"].size(); ++i)
+    EXPECT_TRUE(report["scans"][i]["stage_ms"].contains("refine")) << i;
+  const PointSet model = load_ply_points(root_ / "r1/model.ply");
+  ASSERT_GT(model.size(), 1000u);
+  World world(*scene_);
+  std::size_t near_surface = 0;
+  for (std::size_t i = 0; i < model.size(); ++i)
+    near_surface += world.distance_to_surface_m(model.xyz().col(static_cast<Eigen::Index>(i)).cast<double>(),
+                                                ShapeSet::kObject, 0.01) <= 0.003;
+  EXPECT_GT(static_cast<double>(near_surface) / model.size(), 0.99);
+}
+
 struct BadDataset {
   const char* name;
   std::function<void(const fs::path& dir)> spoil;
