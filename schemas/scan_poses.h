@@ -4,6 +4,8 @@
 
 #include <vector>
 
+#include <Eigen/Geometry>
+
 #include "schemas/pose.h"
 
 namespace insitu {
@@ -21,5 +23,13 @@ struct ScanPoses {
     return nullptr;
   }
 };
+
+/// How far the change of a pose from `from` to `to` moves points `radius_m` from `c_W`, at most:
+/// the rotation angle times the radius plus the displacement of c_W.
+inline double pose_change_m(const Pose& from, const Pose& to, const Eigen::Vector3d& c_W,
+                            double radius_m) {
+  const Pose delta = to * from.inverse();
+  return Eigen::AngleAxisd(delta.linear()).angle() * radius_m + (delta * c_W - c_W).norm();
+}
 
 }  // namespace insitu

@@ -71,11 +71,8 @@ void IntegrateStage::reintegrate_if_moved(const ScanPoses& poses, PointSet& mode
   const double half_diagonal_m = 0.5 * object_bbox_.size().norm();
   const auto moved = [&](const Integrated& scan) {
     const Pose* now = poses.find(scan.scan_index);
-    if (now == nullptr) return false;
-    const Pose delta = *now * scan.X_WS.inverse();
-    const double change_m =
-        Eigen::AngleAxisd(delta.linear()).angle() * half_diagonal_m + (delta * c - c).norm();
-    return change_m > config_.reintegrate_threshold_m;
+    return now != nullptr &&
+           pose_change_m(scan.X_WS, *now, c, half_diagonal_m) > config_.reintegrate_threshold_m;
   };
   if (std::none_of(kept_.begin(), kept_.end(), moved)) return;
   model = PointSet();

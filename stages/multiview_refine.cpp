@@ -26,13 +26,6 @@ Eigen::Vector3d rotation_vector(const Eigen::Matrix3d& R) {
   return aa.angle() * aa.axis();
 }
 
-// How far a pose change moves points at distance `radius_m` from c: rotation angle times the
-// radius plus the displacement of c.
-double change_m(const Pose& from, const Pose& to, const Eigen::Vector3d& c, double radius_m) {
-  const Pose delta = to * from.inverse();
-  return Eigen::AngleAxisd(delta.linear()).angle() * radius_m + (delta * c - c).norm();
-}
-
 }  // namespace
 
 bool MultiViewConfig::is_valid(std::string* error) const {
@@ -98,8 +91,6 @@ MultiViewRefinement::~MultiViewRefinement() = default;
 std::size_t MultiViewRefinement::size() const { return views_.size(); }
 int MultiViewRefinement::scan_index(std::size_t view) const { return views_.at(view)->scan_index; }
 const Pose& MultiViewRefinement::pose(std::size_t view) const { return views_.at(view)->X; }
-void MultiViewRefinement::set_pose(std::size_t view, const Pose& X_WS) { views_.at(view)->X = X_WS; }
-
 
 const Pose* MultiViewRefinement::pose_of_scan(int scan_index) const {
   for (const auto& v : views_)
@@ -299,7 +290,7 @@ MultiViewStats MultiViewRefinement::refine() {
       std::count_if(pairs_.begin(), pairs_.end(), [](const Pairs& p) { return !p.a.empty(); }));
   for (std::size_t k = 0; k < views_.size(); ++k)
     stats_.max_change_m =
-        std::max(stats_.max_change_m, change_m(before[k], views_[k]->X, centre_W_, views_[k]->radius_m));
+        std::max(stats_.max_change_m, pose_change_m(before[k], views_[k]->X, centre_W_, views_[k]->radius_m));
   return stats_;
 }
 

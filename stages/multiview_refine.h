@@ -136,8 +136,6 @@ class MultiViewRefinement {
   std::size_t size() const;
   int scan_index(std::size_t view) const;
   const Pose& pose(std::size_t view) const;
-  /// Sets a view's current estimate (the next refine() starts from it).
-  void set_pose(std::size_t view, const Pose& X_WS);
   /// The pose of the view of that scan, if it has one.
   const Pose* pose_of_scan(int scan_index) const;
 
