@@ -23,6 +23,33 @@ using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Point3 = Kernel::Point_3;
 using Facet = std::array<std::size_t, 3>;
 
+// A vertex or cell base with CGAL's time stamp: handles into a Compact_container compare by
+// these creation numbers instead of by address (CGAL::Time_stamper), so the triangulation's
+// and the advancing front's ordered containers of handles do not depend on where the heap
+// put the elements.
+template <class Base>
+struct TimeStamped : Base {
+  template <class Tds2>
+  struct Rebind_TDS {
+    using Other = TimeStamped<typename Base::template Rebind_TDS<Tds2>::Other>;
+  };
+  using Has_timestamp = CGAL::Tag_true;
+  using Base::Base;
+
+  std::size_t time_stamp() const { return time_stamp_; }
+  void set_time_stamp(const std::size_t& stamp) { time_stamp_ = stamp; }
+
+ private:
+  std::size_t time_stamp_ = std::size_t(-1);
+};
+
+using VertexBase = CGAL::Advancing_front_surface_reconstruction_vertex_base_3<
+    Kernel, TimeStamped<CGAL::Triangulation_vertex_base_3<Kernel>>>;
+using CellBase = CGAL::Advancing_front_surface_reconstruction_cell_base_3<
+    Kernel, TimeStamped<CGAL::Delaunay_triangulation_cell_base_3<Kernel>>>;
+using Triangulation =
+    CGAL::Delaunay_triangulation_3<Kernel, CGAL::Triangulation_data_structure_3<VertexBase, CellBase>>;
+
 // CGAL's default priority (the radius of the smallest Delaunay sphere through the facet), but a
 // facet whose perimeter exceeds the bound is never taken (CGAL's "infinity" means rejected).
 struct BoundedPerimeterPriority {
@@ -251,9 +278,21 @@ MeshResult MeshReconstructor::reconstruct(const PointSet& points) {
   // 3. Advancing front. Facet indices are positions in cgal_points.
   std::vector<Facet> tris;
   BoundedPerimeterPriority priority{config.max_perimeter_spacings * result.spacing_m};
-  CGAL::advancing_front_surface_reconstruction(cgal_points.begin(), cgal_points.end(),
-                                               std::back_inserter(tris), priority,
-                                               config.radius_ratio_bound, config.beta_rad);
+  {
+    std::vector<std::pair<Point3, std::size_t>> indexed;  // the vertex ids are the indices
+    indexed.reserve(cgal_points.size());
+    for (std::size_t i = 0; i < cgal_points.size(); ++i) indexed.emplace_back(cgal_points[i], i);
+    Triangulation dt(indexed.begin(), indexed.end());
+    CGAL::Advancing_front_surface_reconstruction<Triangulation, BoundedPerimeterPriority> front(dt, priority);
+    front.run(config.radius_ratio_bound, config.beta_rad);
+    CGAL::write_triple_indices(std::back_inserter(tris), front);
+  }
+  // CGAL lists the facets in an order that follows the heap even with time stamps; the
+  // orientation is decided below. So each facet as its ascending indices, in sorted order.
+  // (What is left to the heap: the front breaks exact ties of two candidates' priorities, a
+  // double computed from their geometry, by the address of its border records.)
+  for (Facet& f : tris) std::sort(f.begin(), f.end());
+  std::sort(tris.begin(), tris.end());
 
   // 4. Components over manifold edges (exactly two triangles), oriented consistently by a
   //    breadth-first walk: across a shared edge the two triangles must run it in opposite

@@ -134,6 +134,8 @@ TEST_F(CliTest, SameScansAtAnyThreadCount) {
   for (const char* png : {"0000.png", "0001.png", "0002.png", "0003.png"})
     EXPECT_EQ(read_file(dir_ / "t1/dataset/scans" / png), read_file(dir_ / "t2/dataset/scans" / png)) << png;
   EXPECT_EQ(read_file(dir_ / "t1/dataset/dataset.json"), read_file(dir_ / "t2/dataset/dataset.json"));
+  for (const char* out : {"model.ply", "mesh.ply", "workspace.bt"})
+    EXPECT_EQ(read_file(dir_ / "t1" / out), read_file(dir_ / "t2" / out)) << out;
   // A different seed changes the noise.
   ASSERT_EQ(run("scan " + scene + " --quiet --max-scans 1 --seed 9 --out " + (dir_ / "s9").string()).status, 0);
   EXPECT_NE(read_file(dir_ / "t1/dataset/scans/0000.png"), read_file(dir_ / "s9/dataset/scans/0000.png"));

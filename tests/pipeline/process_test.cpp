@@ -117,17 +117,12 @@ TEST_F(ProcessTest, SameResultAtAnyThreadCount) {
                 (root_ / "t1").string()).status, 0);
   ASSERT_EQ(run("process " + (root_ / "dataset").string() + " --quiet --threads 2 --out " +
                 (root_ / "t2").string()).status, 0);
-  for (const char* name : {"model.ply", "workspace.bt"}) {
+  for (const char* name : {"model.ply", "workspace.bt", "mesh.ply"}) {
     std::stringstream a, b;
     a << std::ifstream(root_ / "t1" / name, std::ios::binary).rdbuf();
     b << std::ifstream(root_ / "t2" / name, std::ios::binary).rdbuf();
     EXPECT_TRUE(a.str() == b.str()) << name;
   }
-  // CGAL's advancing front breaks ties between candidate facets by the memory order of its
-  // handles, so the mesh of the same model can differ in a few triangles from one process to
-  // another (known limitation, README). It is the same surface: compare sizes.
-  const TriangleMesh m1 = load_mesh(root_ / "t1/mesh.ply"), m2 = load_mesh(root_ / "t2/mesh.ply");
-  EXPECT_NEAR(m1.num_triangles(), m2.num_triangles(), 0.02 * m1.num_triangles());
 }
 
 // --refine-poses: the poses are refined together after each scan and the model integrated again

@@ -4,8 +4,10 @@
 #include <cmath>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <random>
 #include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -205,6 +207,41 @@ TEST(MeshReconstruction, BoxAreaAndVerticesOnTheFaces) {
     if (std::abs(to_face) < 1e-6) ++on_face;
   }
   EXPECT_GT(on_face, 0.8 * r.mesh.num_vertices());
+}
+
+// Fills the heap with `n` live blocks of pseudo-random sizes and frees every other one, so
+// that what the allocator hands out next lies elsewhere and in another order.
+std::vector<std::unique_ptr<char[]>> churn_heap(int n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> size(16, 4096);
+  std::vector<std::unique_ptr<char[]>> blocks;
+  for (int i = 0; i < n; ++i) blocks.push_back(std::make_unique<char[]>(static_cast<std::size_t>(size(rng))));
+  for (int i = 0; i < n; i += 2) blocks[static_cast<std::size_t>(i)].reset();
+  return blocks;
+}
+
+// CGAL's advancing front keeps its candidate edges ordered by priority, and many share one
+// (its stand-by values are constants; a box's coplanar points tie radii); its handles compare
+// by address unless time-stamped. The mesh must not depend on where the allocator put them.
+TEST(MeshReconstruction, TheMeshDoesNotDependOnTheHeap) {
+  const PointSet box = box_points(20000, Eigen::Vector3d(0.2, 0.12, 0.06), 6);
+  PointSet sphere = sphere_points(12000, kSphereRadiusM, true, 7);
+  std::mt19937_64 rng(8);
+  std::normal_distribution<float> noise(0.0f, 5e-4f);
+  for (Eigen::Index i = 0; i < sphere.xyz().cols(); ++i)
+    sphere.mutable_xyz().col(i) += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+  for (const PointSet* points : std::vector<const PointSet*>{&box, &sphere}) {
+    const MeshResult first = reconstruct_mesh(*points);
+    ASSERT_EQ(first.status, MeshStatus::kOk);
+    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      const auto held = churn_heap(20000, seed);
+      const MeshResult again = reconstruct_mesh(*points);
+      ASSERT_EQ(again.status, MeshStatus::kOk);
+      ASSERT_EQ(again.mesh.num_triangles(), first.mesh.num_triangles()) << seed;
+      EXPECT_TRUE(again.mesh.triangles == first.mesh.triangles) << seed;
+      EXPECT_TRUE(again.mesh.vertices == first.mesh.vertices) << seed;
+    }
+  }
 }
 
 TEST(MeshReconstruction, PointBudgetRaisesTheSpacing) {
