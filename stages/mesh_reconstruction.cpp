@@ -49,6 +49,39 @@ using CellBase = CGAL::Advancing_front_surface_reconstruction_cell_base_3<
     Kernel, TimeStamped<CGAL::Delaunay_triangulation_cell_base_3<Kernel>>>;
 using Triangulation =
     CGAL::Delaunay_triangulation_3<Kernel, CGAL::Triangulation_data_structure_3<VertexBase, CellBase>>;
+// The advancing front's queue entry: (priority, the border edge's record).
+using FrontEntry = Triangulation::Vertex::Radius_ptr_type;
+
+}  // namespace
+}  // namespace insitu
+
+// The advancing front keeps its border edges in a std::set<FrontEntry> ordered by std::less,
+// which breaks equal priorities by the records' addresses. Equal priorities are common: an ear
+// facet is the best candidate of both border edges it shares. Here they are broken by the
+// edge's two vertex ids (the points' indices; a border edge has one record, whose edge stays
+// the same while it is queued), then by address only for two records of one edge.
+template <>
+struct std::less<insitu::FrontEntry> {
+  bool operator()(const insitu::FrontEntry& a, const insitu::FrontEntry& b) const {
+    if (a.first < b.first) return true;
+    if (b.first < a.first) return false;
+    const auto ka = edge_key(*a.second), kb = edge_key(*b.second);
+    if (ka != kb) return ka < kb;
+    return std::less<const void*>()(a.second, b.second);
+  }
+
+ private:
+  template <class IoEdge>
+  static std::pair<std::size_t, std::size_t> edge_key(const IoEdge& io) {
+    const auto& edge = io.first.first;  // (cell, i, j): the edge from vertex i to vertex j
+    const std::size_t u = edge.first->vertex(edge.second)->id();
+    const std::size_t v = edge.first->vertex(edge.third)->id();
+    return {std::min(u, v), std::max(u, v)};
+  }
+};
+
+namespace insitu {
+namespace {
 
 // CGAL's default priority (the radius of the smallest Delaunay sphere through the facet), but a
 // facet whose perimeter exceeds the bound is never taken (CGAL's "infinity" means rejected).
@@ -289,8 +322,6 @@ MeshResult MeshReconstructor::reconstruct(const PointSet& points) {
   }
   // CGAL lists the facets in an order that follows the heap even with time stamps; the
   // orientation is decided below. So each facet as its ascending indices, in sorted order.
-  // (What is left to the heap: the front breaks exact ties of two candidates' priorities, a
-  // double computed from their geometry, by the address of its border records.)
   for (Facet& f : tris) std::sort(f.begin(), f.end());
   std::sort(tris.begin(), tris.end());
 

@@ -5,13 +5,18 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <numeric>
 #include <random>
+#include <thread>
 #include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "pipeline/sim/surface_sampler.h"
+#include "pipeline/sim/world.h"
 #include "schemas/pose.h"
+#include "schemas/scene.h"
 
 namespace insitu {
 namespace {
@@ -209,38 +214,56 @@ TEST(MeshReconstruction, BoxAreaAndVerticesOnTheFaces) {
   EXPECT_GT(on_face, 0.8 * r.mesh.num_vertices());
 }
 
-// Fills the heap with `n` live blocks of pseudo-random sizes and frees every other one, so
-// that what the allocator hands out next lies elsewhere and in another order.
+// Fills the heap with `n` live blocks of pseudo-random small sizes and frees half of them in a
+// random order, so that what the allocator hands out next lies elsewhere and in another order.
 std::vector<std::unique_ptr<char[]>> churn_heap(int n, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
-  std::uniform_int_distribution<int> size(16, 4096);
+  std::uniform_int_distribution<int> size(16, 512);
   std::vector<std::unique_ptr<char[]>> blocks;
   for (int i = 0; i < n; ++i) blocks.push_back(std::make_unique<char[]>(static_cast<std::size_t>(size(rng))));
-  for (int i = 0; i < n; i += 2) blocks[static_cast<std::size_t>(i)].reset();
+  std::vector<std::size_t> order(blocks.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::shuffle(order.begin(), order.end(), rng);
+  for (std::size_t i = 0; i < order.size() / 2; ++i) blocks[order[i]].reset();
   return blocks;
 }
 
-// CGAL's advancing front keeps its candidate edges ordered by priority, and many share one
-// (its stand-by values are constants; a box's coplanar points tie radii); its handles compare
-// by address unless time-stamped. The mesh must not depend on where the allocator put them.
+// CGAL's advancing front lists its facets in heap order, its handles compare by address unless
+// time-stamped, and its queue breaks equal priorities by address unless told otherwise. The
+// mesh must not depend on where the allocator put them: the same points, meshed after the heap
+// is churned, on this thread and on another (whose allocations come from another malloc
+// arena), give the same mesh. The points are the chair's true surface with range-like noise,
+// about as dense as its model after a full scan.
 TEST(MeshReconstruction, TheMeshDoesNotDependOnTheHeap) {
-  const PointSet box = box_points(20000, Eigen::Vector3d(0.2, 0.12, 0.06), 6);
-  PointSet sphere = sphere_points(12000, kSphereRadiusM, true, 7);
-  std::mt19937_64 rng(8);
-  std::normal_distribution<float> noise(0.0f, 5e-4f);
-  for (Eigen::Index i = 0; i < sphere.xyz().cols(); ++i)
-    sphere.mutable_xyz().col(i) += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
-  for (const PointSet* points : std::vector<const PointSet*>{&box, &sphere}) {
-    const MeshResult first = reconstruct_mesh(*points);
-    ASSERT_EQ(first.status, MeshStatus::kOk);
-    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
-      const auto held = churn_heap(20000, seed);
-      const MeshResult again = reconstruct_mesh(*points);
-      ASSERT_EQ(again.status, MeshStatus::kOk);
-      ASSERT_EQ(again.mesh.num_triangles(), first.mesh.num_triangles()) << seed;
-      EXPECT_TRUE(again.mesh.triangles == first.mesh.triangles) << seed;
-      EXPECT_TRUE(again.mesh.vertices == first.mesh.vertices) << seed;
-    }
+  const Scene scene = load_scene(std::string(INSITU_DATASETS_DIR) + "/scenes/chair.json");
+  SurfaceSamplingConfig sampling;
+  sampling.samples_per_m2 = 2e5;
+  const SurfaceSamples samples = sample_object_surfaces(scene, World(scene), sampling);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0.0, 1e-3);  // range noise, as a scan's
+  PointSet points(0, true);
+  points.resize(samples.num_observable);
+  Eigen::Index k = 0;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    if (!samples.observable[i]) continue;
+    const auto c = static_cast<Eigen::Index>(i);
+    points.mutable_xyz().col(k) = (samples.p_W.col(c) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng))).cast<float>();
+    points.mutable_normals().col(k++) = samples.normal_W.col(c).cast<float>();
+  }
+  ASSERT_GT(points.size(), 20000u);
+  const MeshResult first = reconstruct_mesh(points);
+  ASSERT_EQ(first.status, MeshStatus::kOk);
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const auto held = churn_heap(20000 * static_cast<int>(seed), seed);
+    MeshResult again;
+    if (seed % 2 == 0)
+      std::thread([&] { again = reconstruct_mesh(points); }).join();
+    else
+      again = reconstruct_mesh(points);
+    ASSERT_EQ(again.status, MeshStatus::kOk);
+    ASSERT_EQ(again.mesh.num_triangles(), first.mesh.num_triangles()) << seed;
+    EXPECT_TRUE(again.mesh.triangles == first.mesh.triangles) << seed;
+    EXPECT_TRUE(again.mesh.vertices == first.mesh.vertices) << seed;
   }
 }
 
