@@ -111,7 +111,7 @@ TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
     EXPECT_EQ(e["args"]["iteration"], 0);
   }
   EXPECT_TRUE(names.count("scan") && names.count("move")) << trace.dump();
-  // Every output of contract §4, and a model that re-playing the dataset reproduces exactly.
+  // Every output of contract §4, and a model and mesh that re-playing the dataset reproduces exactly.
   for (const char* name : {"model.ply", "mesh.ply", "workspace.bt", "trace.json"})
     EXPECT_TRUE(fs::exists(out / name)) << name;
   EXPECT_GT(report["scans"][0]["model_points"].get<int>(), 1000);
@@ -121,6 +121,7 @@ TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
                              (dir_ / "replay").string());
   ASSERT_EQ(replay.status, 0) << replay.output;
   EXPECT_TRUE(read_file(out / "model.ply") == read_file(dir_ / "replay/model.ply"));
+  EXPECT_TRUE(read_file(out / "mesh.ply") == read_file(dir_ / "replay/mesh.ply"));
   // The dataset's pose is the report's pose.
   const auto& xyz = report["scans"][0]["scanner_pose"]["xyz"];
   EXPECT_NEAR(xyz[0].get<double>(), dataset.scans[0].X_WS.translation().x(), 1e-12);

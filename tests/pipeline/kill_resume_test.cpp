@@ -202,6 +202,7 @@ TEST(KillResume, KilledAtRandomMomentsTheDatasetIsValidAndTheRunResumes) {
                                                    " --quiet --threads 2");
     ASSERT_EQ(p.status, 0) << p.output;
     EXPECT_TRUE(read_bytes(dir / "model.ply") == read_bytes(work / "processed" / "model.ply"));
+    EXPECT_TRUE(read_bytes(dir / "mesh.ply") == read_bytes(work / "processed" / "mesh.ply"));
     // No temporary is left beside the outputs.
     for (const fs::path& folder : {dir, dir / "dataset", dir / "dataset" / "scans"})
       for (const fs::directory_entry& e : fs::directory_iterator(folder))
