@@ -1,16 +1,20 @@
 // The multi-view refinement on simulated scans of a bundled scene (pipeline/sim: Embree ray
 // casting with the scene's range noise), against the true poses: views whose reported poses are
 // off by the arm's joint noise come out closer to the truth; exact poses stay where they are;
-// the result does not depend on the thread count. And IntegrateStage's re-integration against
+// the result does not depend on the thread count; on a cylinder, the rotation about its axis,
+// which no data fix, stays as the arm reported it. And IntegrateStage's re-integration against
 // integrating from scratch at the moved poses.
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <random>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "pipeline/sim/sim_scanner.h"
 #include "pipeline/sim/world.h"
@@ -24,88 +28,104 @@
 namespace insitu {
 namespace {
 
+namespace fs = std::filesystem;
+
 struct SimView {
   Scan scan;       // reported pose in scan.X_WS
   Pose X_true;
 };
 
+// A scene with its simulated scanner.
+struct SimRig {
+  explicit SimRig(Scene s) : scene(std::move(s)), world(scene), scanner(scene.scanner, world) {}
+  Scene scene;
+  World world;
+  SimScanner scanner;
+};
+
+// Views on the robot's side of the object, at 0.55 m, between 30 and 55 degrees up. The
+// reported poses are off by about the arm's joint noise at the bundled scenes (1.2 mm and
+// 0.12 degrees RMS at the object), except the first view's, which is the frame.
+std::vector<SimView> sim_views(SimRig& rig, double translation_m, double angle_deg, std::uint64_t seed) {
+  const Eigen::Vector3d c = rig.scene.object_bbox.center();
+  const double toward_robot = std::atan2(-c.y(), -c.x());
+  std::mt19937_64 rng(seed);
+  std::vector<SimView> out;
+  const double azimuths_deg[] = {0, 35, -35, 70, -70, 20, -50, 55};
+  for (int k = 0; k < 8; ++k) {
+    const double az = toward_robot + deg_to_rad(azimuths_deg[k]);
+    const double el = deg_to_rad(30.0 + 25.0 * (k % 3) / 2.0);
+    const Eigen::Vector3d eye =
+        c + 0.55 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    SimView v;
+    v.X_true = analytic::look_at(eye, c);
+    v.scan.index = k;
+    rig.scanner.scan(v.X_true, seed * 100 + static_cast<std::uint64_t>(k), &v.scan.image);
+    v.scan.X_WS = k == 0 ? v.X_true
+                         : analytic::perturbed_pose(v.X_true, translation_m, deg_to_rad(angle_deg), rng);
+    out.push_back(std::move(v));
+  }
+  return out;
+}
+
+// The world motion that takes the true pose to `X` (the first view's pose is exact, so its
+// frame is the world), and its error at the box's centre c.
+Pose pose_error_motion(const Pose& X, const Pose& X_true) { return X * X_true.inverse(); }
+analytic::PoseError error(const Scene& scene, const Pose& X_estimate, const Pose& X_true) {
+  const Eigen::Vector3d c = scene.object_bbox.center();
+  const Pose relative = pose_error_motion(X_estimate, X_true);
+  return {(relative * c - c).norm(), Eigen::AngleAxisd(relative.linear()).angle()};
+}
+
+// Runs the refine stage over the views, each starting at its reported pose; returns the final
+// poses by view.
+std::vector<Pose> refine_views(const Scene& scene, const std::vector<SimView>& views, Parallelism parallelism) {
+  const PoseSigma sigma{deg_to_rad(0.12), 0.0012};
+  RefineStage stage(scene.scanner, MultiViewConfig{}, scene.object_bbox, sigma, parallelism);
+  BufferStore buffers;
+  Scan& scan = buffers.emplace<Scan>("scan");
+  buffers.emplace<PointSet>("scan_points");
+  ScanRegistration& registration = buffers.emplace<ScanRegistration>("registration");
+  buffers.emplace<ScanRegistration>("refined");
+  const ScanPoses& poses = buffers.emplace<ScanPoses>("scan_poses");
+  IngestStage ingest(scene.scanner, scene.object_bbox);
+  for (const SimView& v : views) {
+    scan = v.scan;
+    ingest.run(buffers);
+    registration = ScanRegistration{};
+    registration.X_WS = v.scan.X_WS;  // as if registration had kept the reported pose
+    stage.run(buffers);
+    EXPECT_EQ(poses.scan_index.size(), static_cast<std::size_t>(v.scan.index) + 1) << "view " << v.scan.index;
+  }
+  return poses.X_WS;
+}
+
 class MultiViewOnTable : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    scene_ = new Scene(load_scene(std::string(INSITU_DATASETS_DIR) + "/scenes/table.json"));
-    world_ = new World(*scene_);
-    scanner_ = new SimScanner(scene_->scanner, *world_);
+    rig_ = new SimRig(load_scene(std::string(INSITU_DATASETS_DIR) + "/scenes/table.json"));
+    scene_ = &rig_->scene;
   }
   static void TearDownTestSuite() {
-    delete scanner_;
-    delete world_;
-    delete scene_;
+    delete rig_;
+    scene_ = nullptr;
   }
-
-  // Views on the robot's side of the object, at 0.55 m, between 30 and 55 degrees up. The
-  // reported poses are off by about the arm's joint noise at the bundled scenes (1.2 mm and
-  // 0.12 degrees RMS at the object), except the first view's, which is the frame.
   static std::vector<SimView> views(double translation_m, double angle_deg, std::uint64_t seed) {
-    const Eigen::Vector3d c = scene_->object_bbox.center();
-    const double toward_robot = std::atan2(-c.y(), -c.x());
-    std::mt19937_64 rng(seed);
-    std::vector<SimView> out;
-    const double azimuths_deg[] = {0, 35, -35, 70, -70, 20, -50, 55};
-    for (int k = 0; k < 8; ++k) {
-      const double az = toward_robot + deg_to_rad(azimuths_deg[k]);
-      const double el = deg_to_rad(30.0 + 25.0 * (k % 3) / 2.0);
-      const Eigen::Vector3d eye =
-          c + 0.55 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-      SimView v;
-      v.X_true = analytic::look_at(eye, c);
-      v.scan.index = k;
-      scanner_->scan(v.X_true, seed * 100 + static_cast<std::uint64_t>(k), &v.scan.image);
-      v.scan.X_WS = k == 0 ? v.X_true
-                           : analytic::perturbed_pose(v.X_true, translation_m, deg_to_rad(angle_deg), rng);
-      out.push_back(std::move(v));
-    }
-    return out;
+    return sim_views(*rig_, translation_m, angle_deg, seed);
   }
-
-  // Error of the estimate against the truth at the box's centre, in the first view's frame
-  // (its pose is exact, so that frame is the world).
   static analytic::PoseError error(const Pose& X_estimate, const Pose& X_true) {
-    const Eigen::Vector3d c = scene_->object_bbox.center();
-    const Pose relative = X_estimate * X_true.inverse();
-    return {(relative * c - c).norm(), Eigen::AngleAxisd(relative.linear()).angle()};
+    return insitu::error(*scene_, X_estimate, X_true);
   }
-
-  // Runs the refine stage over the views, each starting at its reported pose; returns the
-  // final poses by view.
   static std::vector<Pose> refine(const std::vector<SimView>& views, Parallelism parallelism) {
-    const PoseSigma sigma{deg_to_rad(0.12), 0.0012};
-    RefineStage stage(scene_->scanner, MultiViewConfig{}, scene_->object_bbox, sigma, parallelism);
-    BufferStore buffers;
-    Scan& scan = buffers.emplace<Scan>("scan");
-    buffers.emplace<PointSet>("scan_points");
-    ScanRegistration& registration = buffers.emplace<ScanRegistration>("registration");
-    buffers.emplace<ScanRegistration>("refined");
-    const ScanPoses& poses = buffers.emplace<ScanPoses>("scan_poses");
-    IngestStage ingest(scene_->scanner, scene_->object_bbox);
-    for (const SimView& v : views) {
-      scan = v.scan;
-      ingest.run(buffers);
-      registration = ScanRegistration{};
-      registration.X_WS = v.scan.X_WS;  // as if registration had kept the reported pose
-      stage.run(buffers);
-      EXPECT_EQ(poses.scan_index.size(), static_cast<std::size_t>(v.scan.index) + 1) << "view " << v.scan.index;
-    }
-    return poses.X_WS;
+    return refine_views(*scene_, views, parallelism);
   }
 
-  static Scene* scene_;
-  static World* world_;
-  static SimScanner* scanner_;
+  static SimRig* rig_;
+  static const Scene* scene_;
 };
 
-Scene* MultiViewOnTable::scene_ = nullptr;
-World* MultiViewOnTable::world_ = nullptr;
-SimScanner* MultiViewOnTable::scanner_ = nullptr;
+SimRig* MultiViewOnTable::rig_ = nullptr;
+const Scene* MultiViewOnTable::scene_ = nullptr;
 
 TEST_F(MultiViewOnTable, BringsJointNoisePosesCloserToTheTruth) {
   for (std::uint64_t seed : {1u, 2u}) {
@@ -191,6 +211,51 @@ TEST_F(MultiViewOnTable, ReintegrationEqualsIntegratingAtTheNewPoses) {
   scan = v[4].scan;
   stage.run(buffers);
   EXPECT_FALSE(stage.reintegrated());
+}
+
+// An upright cylinder on a floor: a rotation about the cylinder's axis maps both onto
+// themselves, so no data fix it, while they fix everything else. The refinement must leave each
+// view's error about the axis as the arm reported it (the prior holds it) and remove the rest.
+TEST(MultiViewOnCylinder, KeepsTheReportedRotationAboutTheAxisAndFixesTheRest) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "insitu_cylinder_scene";
+  fs::create_directories(dir);
+  std::string text;
+  {
+    std::ifstream in(std::string(INSITU_DATASETS_DIR) + "/scenes/mug.json");
+    nlohmann::json scene = nlohmann::json::parse(in);
+    scene["name"] = "cylinder";
+    scene["objects"] = nlohmann::json::parse(
+        R"([{"cylinder": {"radius": 0.05, "height": 0.12}, "pose": {"xyz": [0.5, 0.0, 0.06]}}])");
+    scene["obstacles"] = nlohmann::json::parse(
+        R"([{"box": {"size": [2.4, 2.4, 0.02]}, "pose": {"xyz": [0.3, 0.0, -0.01]}}])");
+    scene["object_bbox"] = nlohmann::json::parse(R"({"min": [0.44, -0.06, 0.0], "max": [0.56, 0.06, 0.125]})");
+    text = scene.dump();
+  }
+  std::ofstream(dir / "cylinder.json") << text;
+  SimRig rig(load_scene(dir / "cylinder.json"));
+  const Eigen::Vector3d c = rig.scene.object_bbox.center();  // on the axis
+  const std::vector<SimView> v = sim_views(rig, 0.0012, 0.12, 6);
+  const std::vector<Pose> refined = refine_views(rig.scene, v, Parallelism{2});
+  ASSERT_EQ(refined.size(), v.size());
+  double largest_reported_about_axis_rad = 0.0, worst_reported_m = 0.0, worst_left_m = 0.0;
+  for (std::size_t k = 1; k < v.size(); ++k) {
+    const Pose reported = pose_error_motion(v[k].scan.X_WS, v[k].X_true);
+    const Pose left = pose_error_motion(refined[k], v[k].X_true);
+    const Eigen::AngleAxisd r_reported(reported.linear()), r_left(left.linear());
+    const Eigen::Vector3d w_reported = r_reported.angle() * r_reported.axis();
+    const Eigen::Vector3d w_left = r_left.angle() * r_left.axis();
+    SCOPED_TRACE(::testing::Message() << "view " << k << ": reported " << rad_to_deg(w_reported.z())
+                                      << " deg about the axis, left " << rad_to_deg(w_left.z()));
+    largest_reported_about_axis_rad = std::max(largest_reported_about_axis_rad, std::abs(w_reported.z()));
+    EXPECT_NEAR(rad_to_deg(w_left.z()), rad_to_deg(w_reported.z()), 0.01);
+    EXPECT_LE(rad_to_deg(w_left.head<2>().norm()), 0.05);  // tilt
+    // The displacement of the centre: a 5 cm cylinder fixes it less tightly than the table.
+    worst_reported_m = std::max(worst_reported_m, (reported * c - c).norm());
+    worst_left_m = std::max(worst_left_m, (left * c - c).norm());
+    EXPECT_LE((left * c - c).norm(), 0.8e-3);
+  }
+  EXPECT_GT(rad_to_deg(largest_reported_about_axis_rad), 0.05);  // there was something to keep
+  EXPECT_LT(worst_left_m, 0.5 * worst_reported_m);
 }
 
 TEST(MultiViewConfig, NamesTheBadField) {
