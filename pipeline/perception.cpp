@@ -76,8 +76,16 @@ PerceptionStep Perception::add(const Scan& scan) {
 
 void Perception::describe(const PerceptionStep& step, ScanRecord* record) const {
   record->registration = to_string(step.registration.status);
+  record->model_X_WS = registered_X_WS();
   record->targets = static_cast<int>(targets().size());
   record->model_points = static_cast<int>(model().size());
+}
+
+void Perception::update_model_poses(std::vector<ScanRecord>* records) const {
+  const MultiViewRefinement& views = refine_.refinement();
+  for (std::size_t k = 0; k < views.size(); ++k)
+    for (ScanRecord& record : *records)
+      if (record.index == views.scan_index(k)) record.model_X_WS = views.pose(k);
 }
 
 std::size_t Perception::assume_body_free(const RobotConfig& robot, const Pose& X_FS,

@@ -88,6 +88,9 @@ class Perception {
   const VoxelGrid& map() const { return buffers_.get<VoxelGrid>("map"); }
   const TargetSet& targets() const { return buffers_.get<TargetSet>("targets"); }
   const MeshResult& mesh_result() const { return buffers_.get<MeshResult>("mesh"); }
+  /// Sets each record's model_X_WS to the pose its scan's points now have in the model (the
+  /// multi-view refinement moves earlier scans; without it nothing changes).
+  void update_model_poses(std::vector<ScanRecord>* records) const;
   /// The scanner pose registration settled on for the last scan.
   const Pose& registered_X_WS() const {
     return buffers_.get<ScanRegistration>(refine_poses_ ? "refined" : "registration").X_WS;

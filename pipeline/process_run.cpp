@@ -72,6 +72,7 @@ RunReport run_process(const ProcessOptions& options) {
   write_ply_mesh(options.out_dir / "mesh.ply", perception.mesh_result().mesh);
   write_octomap_bt(perception.map(), options.out_dir / "workspace.bt");
   trace.write(options.out_dir / "trace.json");
+  perception.update_model_poses(&report.scans);
   report.wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   write_report(options.out_dir / "report.json", report);

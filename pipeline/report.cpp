@@ -49,12 +49,15 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   for (const ScanRecord& s : report.scans) {
     json joint_deg = json::array();
     for (double q : s.joint_rad) joint_deg.push_back(rad_to_deg(q));
-    const Eigen::Vector3d t = s.X_WS.translation();
-    const auto q = quat_wxyz(s.X_WS);
+    const auto pose_json = [](const Pose& X) {
+      const Eigen::Vector3d t = X.translation();
+      return json{{"xyz", {t.x(), t.y(), t.z()}}, {"quat_wxyz", quat_wxyz(X)}};
+    };
     json record = {{"index", s.index},
                    {"kind", to_string(s.kind)},
                    {"joint_deg", joint_deg},
-                   {"scanner_pose", {{"xyz", {t.x(), t.y(), t.z()}}, {"quat_wxyz", q}}},
+                   {"scanner_pose", pose_json(s.X_WS)},
+                   {"model_pose", pose_json(s.model_X_WS)},
                    {"path_length_rad", s.path_length_rad},
                    {"targets", s.targets},
                    {"model_points", s.model_points},

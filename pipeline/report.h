@@ -28,6 +28,10 @@ struct ScanRecord {
   ScanKind kind = ScanKind::kInitial;
   JointVector joint_rad{};             ///< as reported by the robot
   Pose X_WS = Pose::Identity();        ///< scanner pose as reported by the robot
+  /// The scanner pose the model holds this scan's points at: the registered one (the reported
+  /// one where registration kept it), and with --refine-poses the pose as refined at the end
+  /// of the run.
+  Pose model_X_WS = Pose::Identity();
   double path_length_rad = 0.0;        ///< joint-space length of the path to this view
   int targets = 0;                     ///< target patches after this scan
   int model_points = 0;                ///< object model size after this scan

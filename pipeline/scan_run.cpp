@@ -231,6 +231,7 @@ RunReport run_scan(const ScanOptions& options) {
     write_ply_mesh(out_dir / "mesh.ply", perception.mesh_result().mesh);
     write_octomap_bt(perception.map(), out_dir / "workspace.bt");
     trace.write(out_dir / "trace.json");
+    perception.update_model_poses(&report.scans);
     write_report(out_dir / "report.json", report);
     write_report_html(out_dir / "report.html",
                       {.report = &report, .model = &perception.model(), .map = &perception.map(),

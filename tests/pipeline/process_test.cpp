@@ -18,6 +18,8 @@
 #include <nlohmann/json.hpp>
 #include <octomap/OcTree.h>
 
+#include "kernels/kdtree.h"
+#include "kernels/range_to_points.h"
 #include "pipeline/perception.h"
 #include "pipeline/sim/sim_executor.h"
 #include "schemas/dataset.h"
@@ -149,6 +151,73 @@ TEST_F(ProcessTest, RefinedPosesGiveTheSameModelAtAnyThreadCount) {
     near_surface += world.distance_to_surface_m(model.xyz().col(static_cast<Eigen::Index>(i)).cast<double>(),
                                                 ShapeSet::kObject, 0.01) <= 0.003;
   EXPECT_GT(static_cast<double>(near_surface) / model.size(), 0.99);
+}
+
+// The mean distance of scan `index`'s returns in the object box, placed at X_WS, to the
+// model's surface (along the normal of the nearest model point, within 1 cm; no such point
+// counts as 1 cm): the model holds a scan's points where its model_pose puts them, so placed
+// there they lie closest to it.
+double mean_distance_to_model_m(const Dataset& dataset, int index, const Pose& X_WS,
+                                const PointSet& model, const KdTree& tree) {
+  const Scan scan = read_scan(dataset, static_cast<std::size_t>(index));
+  std::vector<float> xyz(3 * scan.image.size());
+  std::vector<std::uint32_t> pixel(scan.image.size());
+  const std::size_t n = range_image_to_points(scan.image, dataset.scanner, X_WS, dataset.object_bbox,
+                                              0.0, xyz.data(), pixel.data());
+  double sum = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    constexpr float kFar = 0.01f;
+    std::uint32_t q = 0;
+    float d2 = 0;
+    if (!tree.nearest(&xyz[3 * i], kFar, &q, &d2)) {
+      sum += kFar;
+      continue;
+    }
+    const Eigen::Vector3f d = Eigen::Vector3f(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]) -
+                              model.xyz().col(static_cast<Eigen::Index>(q));
+    sum += std::abs(d.dot(model.normals().col(static_cast<Eigen::Index>(q))));
+  }
+  return n == 0 ? 1.0 : sum / static_cast<double>(n);
+}
+
+Pose model_pose(const nlohmann::json& scan) {
+  const auto& pose = scan["model_pose"];
+  const auto xyz = pose["xyz"].get<std::array<double, 3>>();
+  return pose_from_xyz_quat_wxyz(Eigen::Vector3d(xyz[0], xyz[1], xyz[2]),
+                                 pose["quat_wxyz"].get<std::array<double, 4>>());
+}
+
+// report.json's model_pose of each scan is where the model holds that scan's points, with and
+// without the refinement: placed there, the scan's returns lie closer to the model's surface
+// than at the reported pose (registration moved them there) or 3 mm off it.
+TEST_F(ProcessTest, ModelPoseIsWhereTheModelHoldsEachScan) {
+  const Dataset dataset = read_dataset(root_ / "dataset");
+  for (const char* flags : {"", " --refine-poses"}) {
+    SCOPED_TRACE(flags);
+    const fs::path out = root_ / (std::string("pose") + (flags[0] ? "_refined" : ""));
+    ASSERT_EQ(run("process " + (root_ / "dataset").string() + " --quiet" + flags + " --out " + out.string()).status, 0);
+    const PointSet model = load_ply_points(out / "model.ply");
+    ASSERT_TRUE(model.has_normals());
+    KdTree tree;
+    tree.build(model.size(), model.xyz().data());
+    const nlohmann::json report = nlohmann::json::parse(std::ifstream(out / "report.json"));
+    int moved = 0;
+    for (const auto& scan : report["scans"]) {
+      const int index = scan["index"];
+      SCOPED_TRACE(::testing::Message() << "scan " << index);
+      const Pose X = model_pose(scan);
+      const Pose& X_reported = dataset.scans[static_cast<std::size_t>(index)].X_WS;
+      const double at_model = mean_distance_to_model_m(dataset, index, X, model, tree);
+      EXPECT_LT(at_model, 0.001);
+      Pose off = X;
+      off.translation() += Eigen::Vector3d(0.003, -0.003, 0.0) / std::sqrt(2.0);
+      EXPECT_LT(at_model, mean_distance_to_model_m(dataset, index, off, model, tree));
+      if (X.isApprox(X_reported, 1e-12)) continue;
+      ++moved;
+      EXPECT_LT(at_model, mean_distance_to_model_m(dataset, index, X_reported, model, tree));
+    }
+    EXPECT_GE(moved, 2);  // registration (and the refinement) moved scans off their reported poses
+  }
 }
 
 struct BadDataset {
