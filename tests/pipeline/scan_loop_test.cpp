@@ -8,6 +8,7 @@
 #include <fstream>
 #include <set>
 #include <string>
+#include <thread>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -17,6 +18,8 @@
 #include "pipeline/sim/evaluate.h"
 #include "schemas/mesh_io.h"
 #include "schemas/scene.h"
+#include "stages/mesh_reconstruction.h"
+#include "tests/support/heap_churn.h"
 #include "tests/support/run_insitu.h"
 
 namespace insitu {
@@ -110,6 +113,22 @@ void expect_full_run(const std::string& name, double min_coverage = 0.95) {
   for (const char* file :
        {"model.ply", "mesh.ply", "workspace.bt", "trace.json", "report.html", "dataset/dataset.json"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
+
+  // The mesh does not depend on the heap: the written model, meshed again here after the heap
+  // is churned (the run's meshing saw another heap), on this thread and on another, gives the
+  // written mesh.
+  const TriangleMesh written = load_mesh(out / "mesh.ply");
+  const PointSet model = load_ply_points(out / "model.ply");
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    const auto held = testing::churn_heap(20000 * static_cast<int>(seed), seed);
+    MeshResult again;
+    if (seed == 2)
+      std::thread([&] { again = reconstruct_mesh(model); }).join();
+    else
+      again = reconstruct_mesh(model);
+    ASSERT_EQ(again.mesh.num_triangles(), written.num_triangles()) << name << " seed " << seed;
+    EXPECT_TRUE(again.mesh.triangles == written.triangles) << name << " seed " << seed;
+  }
 
   // Registration keeps the model together: every scan has its error against the truth, and the
   // totals hold the worst of them.

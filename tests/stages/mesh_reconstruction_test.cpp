@@ -4,8 +4,6 @@
 #include <cmath>
 #include <cstdint>
 #include <map>
-#include <memory>
-#include <numeric>
 #include <random>
 #include <thread>
 #include <utility>
@@ -17,6 +15,7 @@
 #include "pipeline/sim/world.h"
 #include "schemas/pose.h"
 #include "schemas/scene.h"
+#include "tests/support/heap_churn.h"
 
 namespace insitu {
 namespace {
@@ -214,20 +213,6 @@ TEST(MeshReconstruction, BoxAreaAndVerticesOnTheFaces) {
   EXPECT_GT(on_face, 0.8 * r.mesh.num_vertices());
 }
 
-// Fills the heap with `n` live blocks of pseudo-random small sizes and frees half of them in a
-// random order, so that what the allocator hands out next lies elsewhere and in another order.
-std::vector<std::unique_ptr<char[]>> churn_heap(int n, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_int_distribution<int> size(16, 512);
-  std::vector<std::unique_ptr<char[]>> blocks;
-  for (int i = 0; i < n; ++i) blocks.push_back(std::make_unique<char[]>(static_cast<std::size_t>(size(rng))));
-  std::vector<std::size_t> order(blocks.size());
-  std::iota(order.begin(), order.end(), std::size_t{0});
-  std::shuffle(order.begin(), order.end(), rng);
-  for (std::size_t i = 0; i < order.size() / 2; ++i) blocks[order[i]].reset();
-  return blocks;
-}
-
 // CGAL's advancing front lists its facets in heap order, its handles compare by address unless
 // time-stamped, and its queue breaks equal priorities by address unless told otherwise. The
 // mesh must not depend on where the allocator put them: the same points, meshed after the heap
@@ -254,7 +239,7 @@ TEST(MeshReconstruction, TheMeshDoesNotDependOnTheHeap) {
   const MeshResult first = reconstruct_mesh(points);
   ASSERT_EQ(first.status, MeshStatus::kOk);
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
-    const auto held = churn_heap(20000 * static_cast<int>(seed), seed);
+    const auto held = testing::churn_heap(20000 * static_cast<int>(seed), seed);
     MeshResult again;
     if (seed % 2 == 0)
       std::thread([&] { again = reconstruct_mesh(points); }).join();
@@ -356,3 +341,4 @@ TEST(MeshStage, ReadsTheModelAndWritesTheMesh) {
 
 }  // namespace
 }  // namespace insitu
+
