@@ -29,6 +29,19 @@ std::size_t range_image_to_points(const RangeImage& image, const ScannerConfig& 
   return kept;
 }
 
+void range_image_to_scanner_points(const RangeImage& image, const PixelRayTable& rays,
+                                   Eigen::Vector3f* p_S, std::uint8_t* hit, Parallelism parallelism) {
+  const int w = image.width;
+  parallel_for(static_cast<std::size_t>(image.height), parallelism, [&](std::size_t row) {
+    for (int col = 0; col < w; ++col) {
+      const std::size_t i = row * w + col;
+      const float r = image.range_m[i];
+      hit[i] = RangeImage::is_hit(r) ? 1 : 0;
+      if (hit[i]) p_S[i] = r * rays.ray_S(static_cast<int>(row), col);
+    }
+  });
+}
+
 bool window_normal(const Eigen::Vector3f* p_S, const std::uint8_t* hit, int width, int height,
                    int row, int col, int window, float radius2, int min_neighbours,
                    Eigen::Vector3f* normal_S, float* plane_offset_m) {

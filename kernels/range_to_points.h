@@ -7,6 +7,8 @@
 
 #include <Eigen/Core>
 
+#include "kernels/parallel.h"
+#include "kernels/range_discontinuity.h"  // PixelRayTable
 #include "schemas/pose.h"
 #include "schemas/range_image.h"
 
@@ -20,6 +22,14 @@ namespace insitu {
 std::size_t range_image_to_points(const RangeImage& image, const ScannerConfig& scanner,
                                   const Pose& X_WS, const Aabb& box_W, double margin_m,
                                   float* xyz_W, std::uint32_t* pixel);
+
+/// Every pixel i of `image` with a return (RangeImage::is_hit) as a scanner-frame point,
+/// p_S[i] = r * rays.ray_S(row, col), with hit[i] = 1; hit[i] = 0 (p_S[i] untouched) elsewhere:
+/// the dense input of window_normal(). Both buffers hold image.size() entries; rays must have
+/// the image's size. Rows in parallel; each pixel is written by one task only.
+void range_image_to_scanner_points(const RangeImage& image, const PixelRayTable& rays,
+                                   Eigen::Vector3f* p_S, std::uint8_t* hit,
+                                   Parallelism parallelism = {});
 
 /// PCA normal at pixel (row, col) of a range image's points p_S (scanner frame, width x height,
 /// row-major; hit[j] != 0 where pixel j has a return): over the returns of the (2 window + 1)^2

@@ -114,21 +114,13 @@ void IntegrateStage::integrate(const RangeImage& image, const Pose& X_WS, PointS
   p_S_.resize(n);
   p_W_.resize(n);
   n_W_.resize(n);
-  hit_.assign(n, 0);
+  hit_.resize(n);
   state_.assign(n, 0);
 
   const Eigen::Matrix3f R_WS = X_WS.linear().cast<float>();
   const Eigen::Vector3f t_WS = X_WS.translation().cast<float>();
   const std::size_t rows = static_cast<std::size_t>(h);
-  parallel_for(rows, parallelism_, [&](std::size_t row) {
-    for (int col = 0; col < w; ++col) {
-      const std::size_t i = row * w + col;
-      const float r = image.range_m[i];
-      if (!RangeImage::is_hit(r)) continue;
-      p_S_[i] = r * rays_.ray_S(static_cast<int>(row), col);
-      hit_[i] = 1;
-    }
-  });
+  range_image_to_scanner_points(image, rays_, p_S_.data(), hit_.data(), parallelism_);
   // Second pass: world points, box test, normals (states: 0 no return, 1 outside the box,
   // 2 no normal, 3 candidate).
   const float radius2 = static_cast<float>(config_.normal_radius_m * config_.normal_radius_m);

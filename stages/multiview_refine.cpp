@@ -309,15 +309,8 @@ void RefineStage::build_view(const Scan& scan) {
   const std::size_t n = image.size();
   if (rays_.width() != w || rays_.height() != h) rays_.reset(w, h, scanner_.fov_rad);
   p_S_.resize(n);
-  hit_.assign(n, 0);
-  for (int row = 0; row < h; ++row)
-    for (int col = 0; col < w; ++col) {
-      const std::size_t i = static_cast<std::size_t>(row) * w + col;
-      const float r = image.range_m[i];
-      if (!RangeImage::is_hit(r)) continue;
-      p_S_[i] = r * rays_.ray_S(row, col);
-      hit_[i] = 1;
-    }
+  hit_.resize(n);
+  range_image_to_scanner_points(image, rays_, p_S_.data(), hit_.data());
   // The returns within context_margin_m of the box (through the reported pose), with a normal.
   const Eigen::Vector3d lo = object_bbox_.min.array() - config_.context_margin_m;
   const Eigen::Vector3d hi = object_bbox_.max.array() + config_.context_margin_m;
