@@ -16,6 +16,12 @@ PlanningConfig with_margin(PlanningConfig config) {
   return config;
 }
 
+ViewConfigStageConfig fallback_view_configs(const PlanningConfig& config) {
+  ViewConfigStageConfig out = config.view_configs;
+  out.max_configs = config.fallback_max_configs;
+  return out;
+}
+
 }  // namespace
 
 std::vector<JointVector> home_region_configs(const RobotConfig& robot, const JointVector& home_rad,
@@ -76,6 +82,8 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
                                               .seed = config.seed})),
       view_configs_(scene.robot, scene.scanner.X_FS, with_margin(config).view_configs,
                     parallelism),
+      fallback_view_configs_(scene.robot, scene.scanner.X_FS,
+                             fallback_view_configs(with_margin(config)), parallelism),
       roadmap_(scene.robot, scene.scanner.X_FS, with_margin(config).roadmap, parallelism),
       path_search_(config.path_search),
       explore_(scene.robot, scene.scanner, with_margin(config).explore, parallelism),
@@ -93,7 +101,7 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
       std::vector<Stage*>{&nbv_, &view_configs_, &roadmap_, &path_search_, &explore_},
       std::set<std::string>{"map", "targets", "visited_views", "robot_state"});
   fallback_graph_ = std::make_unique<StageGraph>(
-      std::vector<Stage*>{&view_configs_, &roadmap_, &path_search_, &explore_},
+      std::vector<Stage*>{&fallback_view_configs_, &roadmap_, &path_search_},
       std::set<std::string>{"map", "targets", "visited_views", "robot_state", "views"});
 }
 
@@ -117,11 +125,16 @@ PlanStep Planning::plan(const VoxelGrid& map, const TargetSet& targets, const Ro
     return buffers_.get<Plan>("plan").kind != PlanKind::kModeling &&
            buffers_.get<Plan>("exploration").kind != PlanKind::kExploration;
   };
+  // The second tier's bar is a share of all the targets; the votes count the active ones.
+  const double fallback_share =
+      own_targets.empty() ? 1.0
+                          : config_.fallback_min_fraction * static_cast<double>(targets.size()) /
+                                static_cast<double>(own_targets.size());
   if (step.run && nothing_to_do() && config_.fallback_min_fraction > 0 &&
-      config_.fallback_min_fraction < config_.nbv.min_fraction) {
+      fallback_share < config_.nbv.min_fraction) {
     ViewCandidates& views = buffers_.get<ViewCandidates>("views");
     const std::string first_detail = buffers_.get<Plan>("exploration").detail;
-    if (nbv_.planner().reselect(config_.fallback_min_fraction, &views)) {
+    if (nbv_.planner().reselect(fallback_share, config_.fallback_max_candidates, &views)) {
       RunResult second = scheduler_.run(*fallback_graph_, buffers_);
       const double shift_ms =
           std::chrono::duration<double, std::milli>(second.epoch - step.run.epoch).count();
@@ -135,11 +148,13 @@ PlanStep Planning::plan(const VoxelGrid& map, const TargetSet& targets, const Ro
       step.run.not_run = second.not_run;
       step.fallback = true;
       if (nothing_to_do()) {
+        // The second tier does not explore: the exploration plan is still the first run's.
         Plan& none = buffers_.get<Plan>("exploration");
-        char share[96];
-        std::snprintf(share, sizeof share, "; nor with the viewpoints that see more than %.0f%%: ",
-                      100.0 * config_.fallback_min_fraction);
-        none.detail = first_detail + share + none.detail;
+        char share[128];
+        std::snprintf(share, sizeof share,
+                      "; nor with the viewpoints that see more than %.1f%% of all the %zu targets: ",
+                      100.0 * config_.fallback_min_fraction, targets.size());
+        none.detail = first_detail + share + buffers_.get<Plan>("plan").detail;
       }
     }
   }

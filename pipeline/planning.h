@@ -52,19 +52,27 @@ struct PlanningConfig {
   /// Targets with this many attempts (TargetSet::attempts) no longer vote and no longer count
   /// against completion: two views meant to see them did not.
   int max_attempts = 2;
-  /// The second tier of the paper's 15% rule (NbvConfig::min_fraction). When no viewpoint that
-  /// sees more than the configured share has a reachable view configuration, and no
-  /// exploration view can make one reachable (the loop would stop, no_progress), the planners
-  /// run once more on the same votes with the viewpoints that see more than this share: a
-  /// smaller view is still progress. Parts of a large object that only few viewpoints see, such
-  /// as the underside of the chair's seat (the paper's robot scanned it, section 6.2), are then
-  /// modelled instead of being given up while the viewpoints of the 15% rule aim at targets
-  /// the arm cannot reach. 0 (or anything not below min_fraction) turns it off; only planners
-  /// with such a share (the paper's) have the second tier. Off by default: at 0.05, with the
-  /// registration gate, it keeps the table taking ever smaller modeling views (coverage 0.995,
-  /// ~1060 targets left) until max_scans instead of ending, and with the current view space
-  /// it does not help the chair (0.573 at seed 1, against 0.586 without it).
-  double fallback_min_fraction = 0.0;
+  /// The second tier of the paper's 15% rule (NbvConfig::min_fraction, a share of the targets
+  /// still planned for). When no viewpoint that sees more than that share has a reachable view
+  /// configuration, and no exploration view can make one reachable (the loop would stop,
+  /// no_progress), the planners run once more on the same votes with the viewpoints that see
+  /// more than this share of ALL the targets, those given up after max_attempts included: a
+  /// smaller view is still progress. A large object's parts that the 15% views cannot reach
+  /// (the chair's legs, its seat's edges, the back rest's sides) are then modelled instead of
+  /// being left while the 15% views aim at targets the arm cannot reach.
+  /// The second tier ends by itself: its bar is a share of all the targets, so it does not fall
+  /// as targets are given up (a share of the active ones kept the table taking ever smaller
+  /// views until max_scans), and it takes only views reachable now: it does not explore for
+  /// its unknown configurations (exploring for them kept the chair exploring until max_scans at
+  /// seed 3). With it (0.03) the chair ends at 0.68 / 0.82 / 0.71 coverage at seeds 1 / 2 / 3
+  /// (0.59 / 0.62 / 0.63 without). 0 (or a bar not below min_fraction's) turns it off; only
+  /// planners with such a share (the paper's) have the second tier.
+  double fallback_min_fraction = 0.03;
+  /// The second tier's caps in place of NbvConfig::max_candidates and
+  /// ViewConfigStageConfig::max_configs: its candidates are many more, most of them near or
+  /// inside the object with every configuration in collision.
+  std::size_t fallback_max_candidates = 262144;
+  std::size_t fallback_max_configs = 262144;
   std::uint64_t seed = 1;
 };
 
@@ -93,7 +101,7 @@ struct PlanStep {
   /// The stages that ran: the first run's, then those of the second tier's run, if any (its
   /// times shifted onto the first run's epoch).
   RunResult run;
-  /// Whether the plan came from the second tier (PlanningConfig::fallback_min_fraction).
+  /// Whether the second tier ran (PlanningConfig::fallback_min_fraction).
   bool fallback = false;
   RoadmapStats roadmap;
   RoadmapPhases roadmap_phases;
@@ -121,12 +129,15 @@ class Planning {
   PlanningConfig config_;
   ViewPlannerStage nbv_;
   ViewConfigStage view_configs_;
+  /// The second tier's view configurations: view_configs_ with fallback_max_configs.
+  ViewConfigStage fallback_view_configs_;
   RoadmapStage roadmap_;
   PathSearchStage path_search_;
   ExploreStage explore_;
   BufferStore buffers_;
   std::unique_ptr<StageGraph> graph_;
-  /// The same stages without nbv, for the second tier (the candidates reselected).
+  /// For the second tier: fallback_view_configs_ and the same roadmap and path search, without
+  /// nbv (the candidates reselected) and without explore.
   std::unique_ptr<StageGraph> fallback_graph_;
   Scheduler scheduler_;
 };

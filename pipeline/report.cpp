@@ -83,6 +83,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
     model_points_before = s.model_points;
     if (s.view_votes) record["view_votes"] = *s.view_votes;
     if (s.view_targets) record["view_targets"] = *s.view_targets;
+    if (s.view_tier) record["view_tier"] = *s.view_tier;
     if (s.view_gain) record["view_gain"] = *s.view_gain;
     if (s.exploration_gain) record["exploration_gain"] = *s.exploration_gain;
     scans.push_back(std::move(record));

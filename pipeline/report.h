@@ -57,6 +57,9 @@ struct ScanRecord {
   /// for by (and the target count at the time) or view_gain; for an exploration scan, its expected gain.
   std::optional<int> view_votes;
   std::optional<int> view_targets;
+  /// For a modeling scan: 1 if its viewpoint cleared the paper's 15% rule, 2 if it came from the
+  /// second tier (PlanningConfig::fallback_min_fraction).
+  std::optional<int> view_tier;
   /// For a modeling scan of a planner that ranks by a score (the volumetric gains), the chosen
   /// view's score instead of view_votes.
   std::optional<double> view_gain;

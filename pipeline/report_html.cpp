@@ -649,6 +649,7 @@ th { background: #f3f3f3; position: sticky; top: 0; } td.text, th.text { text-al
     page << "<td>" << num(s.path_length_rad, 2) << "</td><td>" << num(compute_ms(s) / 1000.0, 2)
          << "</td><td class=\"text\">" << escape(s.registration) << "</td><td class=\"text\">";
     if (s.view_votes && s.view_targets) page << "seen by " << *s.view_votes << " of " << *s.view_targets << " targets";
+    if (s.view_tier && *s.view_tier == 2) page << " (second tier)";
     if (s.exploration_gain) page << "expected gain " << num(*s.exploration_gain, 3);
     page << "</td></tr>\n";
   }

@@ -418,6 +418,7 @@ RunReport run_scan(const ScanOptions& options) {
         else
           entry.view_gain = views.scores[static_cast<std::size_t>(step.plan.view)];
         entry.view_targets = static_cast<int>(targets);
+        entry.view_tier = step.fallback ? 2 : 1;
         planning.visited(step.plan.flat_index);
       } else {
         entry.exploration_gain = step.plan.gain;

@@ -72,10 +72,9 @@ void NbvStage::run(BufferStore& buffers) {
        &buffers.get<ViewCandidates>("views"));
 }
 
-void NbvStage::reselect(double min_fraction, ViewCandidates* out) const {
-  out->views = select_viewpoints(
-      tensor_, space_, out->targets,
-      ViewSelectConfig{.min_fraction = min_fraction, .max_count = config_.max_candidates});
+void NbvStage::reselect(double min_fraction, std::size_t max_count, ViewCandidates* out) const {
+  out->views = select_viewpoints(tensor_, space_, out->targets,
+                                 ViewSelectConfig{.min_fraction = min_fraction, .max_count = max_count});
   out->scores.clear();
 }
 

@@ -56,9 +56,10 @@ class NbvStage final : public Stage {
             ViewCandidates* out);
 
   /// The candidates of the last rank() again, with `min_fraction` in place of the configured
-  /// share (the same votes, the same visited viewpoints left out): out->views is rewritten,
-  /// out->targets and out->best_votes are kept.
-  void reselect(double min_fraction, ViewCandidates* out) const;
+  /// share and at most `max_count` of them in place of max_candidates (the same votes, the
+  /// same visited viewpoints left out): out->views is rewritten, out->targets and
+  /// out->best_votes are kept.
+  void reselect(double min_fraction, std::size_t max_count, ViewCandidates* out) const;
 
   const ViewSpace& space() const { return space_; }
   const ViewTensor& tensor() const { return tensor_; }

@@ -19,8 +19,8 @@ class TorabiPlanner final : public ViewPlanner {
     nbv_.rank(targets, map, visited, out);
   }
   const ViewSpace& space() const override { return nbv_.space(); }
-  bool reselect(double min_fraction, ViewCandidates* out) override {
-    nbv_.reselect(min_fraction, out);
+  bool reselect(double min_fraction, std::size_t max_count, ViewCandidates* out) override {
+    nbv_.reselect(min_fraction, max_count, out);
     return true;
   }
   const NbvStage& nbv() const { return nbv_; }

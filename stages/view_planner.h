@@ -54,10 +54,13 @@ class ViewPlanner {
   virtual void rank(const TargetSet& targets, const VoxelGrid& map,
                     std::span<const std::size_t> visited, ViewCandidates* out) = 0;
   virtual const ViewSpace& space() const = 0;
-  /// The last rank()'s candidates again with a lower share of the targets to see
-  /// (PlanningConfig::fallback_min_fraction); false, with `out` untouched, for a planner that
-  /// has no such share.
-  virtual bool reselect(double /*min_fraction*/, ViewCandidates* /*out*/) { return false; }
+  /// The last rank()'s candidates again with a lower share of the targets to see (the second
+  /// tier of PlanningConfig::fallback_min_fraction), at most max_count of them; false, with
+  /// `out` untouched, for a planner that has no such share.
+  virtual bool reselect(double /*min_fraction*/, std::size_t /*max_count*/,
+                        ViewCandidates* /*out*/) {
+    return false;
+  }
 };
 
 /// The registered planner names, in the order of the file comment.

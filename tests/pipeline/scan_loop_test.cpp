@@ -52,8 +52,10 @@ constexpr double kMaxInLoopErrorDeg = 0.5;
 
 /// The whole run on a bundled scene: ends complete or no_progress, at least min_coverage (95%)
 /// of the observable surface (judged again here from model.ply, against the true scene), no
-/// contact.
-void expect_full_run(const std::string& name, double min_coverage = 0.95) {
+/// contact. *second_tier_scans, if given, receives the number of modeling scans from the second
+/// tier of the 15% rule.
+void expect_full_run(const std::string& name, double min_coverage = 0.95,
+                     int* second_tier_scans = nullptr) {
   const fs::path out = fresh_dir(name);
   ScanOptions options;
   options.scene_file = scene_file(name);
@@ -85,12 +87,25 @@ void expect_full_run(const std::string& name, double min_coverage = 0.95) {
   EXPECT_EQ(json["totals"]["modeling_scans"], modeling);
   EXPECT_EQ(json["totals"]["exploration_scans"], exploration);
   std::set<std::string> stages;
+  int second_tier = 0;
   for (const auto& s : json["scans"]) {
     EXPECT_EQ(s["joint_deg"].size(), 6u);
     EXPECT_EQ(s["scanner_pose"]["quat_wxyz"].size(), 4u);
     EXPECT_TRUE(s.contains("coverage"));
+    // Every modeling scan says which tier of the 15% rule its viewpoint came from.
+    EXPECT_EQ(s.contains("view_tier"), s["kind"] == "modeling");
+    if (s.contains("view_tier")) {
+      const int tier = s["view_tier"].get<int>();
+      EXPECT_TRUE(tier == 1 || tier == 2) << tier;
+      second_tier += tier == 2 ? 1 : 0;
+      // A first-tier view sees more than 15% of the targets planned for.
+      if (tier == 1) {
+        EXPECT_GT(s["view_votes"].get<double>(), 0.15 * s["view_targets"].get<double>());
+      }
+    }
     for (const auto& [stage, ms] : s["stage_ms"].items()) stages.insert(stage);
   }
+  if (second_tier_scans != nullptr) *second_tier_scans = second_tier;
   for (const char* stage : {"scan", "move", "register", "integrate", "map_update", "targets", "nbv",
                             "view_configs", "roadmap_update", "explore", "path_search", "mesh"})
     EXPECT_TRUE(stages.count(stage)) << "no stage_ms." << stage;
@@ -158,12 +173,15 @@ TEST(ScanLoop, TableEndsByItselfModelledAndSafe) { expect_full_run("table"); }
 
 // The chair ends by itself and safely, but short of 95%: the back rest's and back legs' rear
 // faces (+x, 17% of the observable surface) and the seat's underside (-z, 21%) are seen from
-// few viewpoints the UR10e can reach free of the chair, the floor and the wall (issue 5). The
-// bound is below the coverage it reaches now (0.586, with the second tier of the 15% rule off;
-// small changes of the view space move it between 0.58 and 0.64), so that a regression shows:
-// the view space of schemas/view_tensor.h that spread all four spheres between 0.30 m and the
-// box reached only 0.50.
-TEST(ScanLoop, ChairEndsByItselfAndSafe) { expect_full_run("chair", 0.55); }
+// few viewpoints the UR10e can reach free of the chair, the floor and the wall (issue 5). It
+// reaches 0.682 at seed 1, most of it from the second tier of the 15% rule (without it: 0.586),
+// so the bound fails if that tier stops working; the view space of schemas/view_tensor.h that
+// spread all four spheres between 0.30 m and the box reached only 0.50.
+TEST(ScanLoop, ChairEndsByItselfAndSafe) {
+  int second_tier = 0;
+  expect_full_run("chair", 0.65, &second_tier);
+  EXPECT_GT(second_tier, 0);
+}
 
 TEST(ScanLoop, SameScansAtAnyThreadCount) {
   std::string models[2];

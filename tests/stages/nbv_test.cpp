@@ -182,7 +182,7 @@ TEST(NbvStage, ReselectOffersTheViewpointsOfASmallerShare) {
   }
   const ViewCandidates first = views;
 
-  nbv.reselect(0.05, &views);
+  nbv.reselect(0.05, config.max_candidates, &views);
   EXPECT_EQ(views.targets, first.targets);
   EXPECT_EQ(views.best_votes, first.best_votes);
   std::size_t underside = 0, above_15 = 0;
@@ -199,7 +199,14 @@ TEST(NbvStage, ReselectOffersTheViewpointsOfASmallerShare) {
   EXPECT_GT(underside, 0u);
   EXPECT_EQ(above_15, first.views.size());  // the first tier still leads the list
 
-  nbv.reselect(config.min_fraction, &views);
+  // At most max_count of them, the best ones.
+  const ViewCandidates all = views;
+  nbv.reselect(0.05, 3, &views);
+  ASSERT_EQ(views.views.size(), 3u);
+  for (std::size_t k = 0; k < 3; ++k)
+    EXPECT_EQ(views.views[k].flat_index, all.views[k].flat_index);
+
+  nbv.reselect(config.min_fraction, config.max_candidates, &views);
   ASSERT_EQ(views.views.size(), first.views.size());
   for (std::size_t k = 0; k < views.views.size(); ++k)
     EXPECT_EQ(views.views[k].flat_index, first.views[k].flat_index);
