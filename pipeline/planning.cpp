@@ -152,7 +152,8 @@ PlanStep Planning::plan(const VoxelGrid& map, const TargetSet& targets, const Ro
         Plan& none = buffers_.get<Plan>("exploration");
         char share[128];
         std::snprintf(share, sizeof share,
-                      "; nor with the viewpoints that see more than %.1f%% of all the %zu targets: ",
+                      "; nor with the viewpoints that see more than %.1f%% of all the %zu "
+                      "targets: ",
                       100.0 * config_.fallback_min_fraction, targets.size());
         none.detail = first_detail + share + buffers_.get<Plan>("plan").detail;
       }

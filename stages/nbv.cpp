@@ -73,8 +73,9 @@ void NbvStage::run(BufferStore& buffers) {
 }
 
 void NbvStage::reselect(double min_fraction, std::size_t max_count, ViewCandidates* out) const {
-  out->views = select_viewpoints(tensor_, space_, out->targets,
-                                 ViewSelectConfig{.min_fraction = min_fraction, .max_count = max_count});
+  out->views =
+      select_viewpoints(tensor_, space_, out->targets,
+                        ViewSelectConfig{.min_fraction = min_fraction, .max_count = max_count});
   out->scores.clear();
 }
 
