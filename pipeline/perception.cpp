@@ -83,9 +83,8 @@ void Perception::describe(const PerceptionStep& step, ScanRecord* record) const 
 
 void Perception::update_model_poses(std::vector<ScanRecord>* records) const {
   const MultiViewRefinement& views = refine_.refinement();
-  for (std::size_t k = 0; k < views.size(); ++k)
-    for (ScanRecord& record : *records)
-      if (record.index == views.scan_index(k)) record.model_X_WS = views.pose(k);
+  for (ScanRecord& record : *records)
+    if (const Pose* X_WS = views.pose_of_scan(record.index)) record.model_X_WS = *X_WS;
 }
 
 std::size_t Perception::assume_body_free(const RobotConfig& robot, const Pose& X_FS,
