@@ -94,6 +94,9 @@ struct RunReport {
   std::string scene;
   std::string planner;
   std::uint64_t seed = 0;
+  /// `scan`'s --min-view-fraction and --second-tier-fraction (the 15% rule and its second
+  /// tier), for the torabi planner; none for the other planners and for `process`.
+  std::optional<double> min_view_fraction, second_tier_fraction;
   Termination termination = Termination::kNoProgress;
   std::string termination_detail;   ///< a sentence saying why the run ended
   std::vector<ScanRecord> scans;

@@ -557,6 +557,13 @@ th { background: #f3f3f3; position: sticky; top: 0; } td.text, th.text { text-al
          << num(report.safety.min_clearance_m, 3) << " m over " << report.checked_configurations
          << " configurations</dd>\n";
     page << "<dt>planner, seed</dt><dd>" << escape(report.planner) << ", " << report.seed << "</dd>\n";
+    if (report.min_view_fraction && report.second_tier_fraction)
+      page << "<dt>view rule</dt><dd>more than " << num(100.0 * *report.min_view_fraction, 1)
+           << "% of the targets; second tier "
+           << (*report.second_tier_fraction > 0.0
+                   ? num(100.0 * *report.second_tier_fraction, 1) + "% of all"
+                   : std::string("off"))
+           << "</dd>\n";
   }
   if (!sorted.empty())
     page << "<dt>compute per iteration</dt><dd>median " << num(sorted[sorted.size() / 2] / 1000.0, 2) << " s, maximum "

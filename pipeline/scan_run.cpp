@@ -91,6 +91,20 @@ RunReport run_scan(const ScanOptions& options) {
     if (std::find(planners.begin(), planners.end(), options.planner) == planners.end())
       throw InputError("", "--planner", "no planner named '" + options.planner + "'");
   }
+  if (!(options.min_view_fraction >= 0.0 && options.min_view_fraction < 1.0))
+    throw InputError("", "--min-view-fraction", "must be in [0, 1)");
+  if (!(options.second_tier_fraction >= 0.0 &&
+        (options.second_tier_fraction == 0.0 ||
+         options.second_tier_fraction < options.min_view_fraction)))
+    throw InputError("", "--second-tier-fraction", "must be 0 (off) or in (0, --min-view-fraction)");
+  const ScanOptions defaults;
+  if (options.planner != "torabi" && (options.min_view_fraction != defaults.min_view_fraction ||
+                                      options.second_tier_fraction != defaults.second_tier_fraction))
+    throw InputError("", options.min_view_fraction != defaults.min_view_fraction
+                             ? "--min-view-fraction"
+                             : "--second-tier-fraction",
+                     "applies to --planner torabi only (the paper's planner), not '" +
+                         options.planner + "'");
   const Parallelism parallelism{options.threads};
 
   std::unique_ptr<SimExecutor> sim;
@@ -177,6 +191,8 @@ RunReport run_scan(const ScanOptions& options) {
   PlanningConfig planning_config;
   planning_config.seed = options.seed;
   planning_config.planner = options.planner;
+  planning_config.nbv.min_fraction = options.min_view_fraction;
+  planning_config.fallback_min_fraction = options.second_tier_fraction;
   Planning planning(scene, planning_config, parallelism);
   std::optional<ModelEvaluator> evaluator;
   if (!scene.objects.empty()) {
@@ -187,6 +203,10 @@ RunReport run_scan(const ScanOptions& options) {
   report.scene = scene.name;
   report.planner = options.planner;
   report.seed = options.seed;
+  if (options.planner == "torabi") {
+    report.min_view_fraction = options.min_view_fraction;
+    report.second_tier_fraction = options.second_tier_fraction;
+  }
   TraceRecorder trace;
   Progress progress("scan", progress_mode(options.quiet, stderr));
   // Where the run stands: the targets given, the coverage after the last scan taken.

@@ -18,6 +18,14 @@ struct ScanOptions {
   /// --complete-targets: the model counts as complete when no more than this many targets are
   /// left to plan for (the paper's "empty, or a small number in practice").
   int complete_targets = 20;
+  /// --min-view-fraction: the paper's 15% rule (NbvConfig::min_fraction): a modeling viewpoint
+  /// is worth visiting only if it sees more than this share of the targets planned for.
+  double min_view_fraction = 0.15;
+  /// --second-tier-fraction: the second tier of that rule (PlanningConfig::
+  /// fallback_min_fraction, a share of all the targets); 0 turns it off, leaving the paper's
+  /// rule alone. Below min_view_fraction. Both for the torabi planner only (the others have no
+  /// such rule); a resumed run must be given the same two values.
+  double second_tier_fraction = 0.03;
   std::uint64_t seed = 1;
   int threads = 2;
   bool quiet = false;

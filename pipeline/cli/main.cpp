@@ -55,6 +55,15 @@ int main(int argc, char** argv) {
                        "The model is complete when at most this many targets are left")
       ->capture_default_str()
       ->check(CLI::Range(0, 1000000));
+  scan_cmd->add_option("--min-view-fraction", scan.min_view_fraction,
+                       "The paper's 15% rule: a modeling viewpoint is worth visiting only if it "
+                       "sees more than this share of the targets planned for")
+      ->capture_default_str();
+  scan_cmd->add_option("--second-tier-fraction", scan.second_tier_fraction,
+                       "When no such viewpoint is reachable, try those that see more than this "
+                       "share of all the targets (the second tier); 0: off, the paper's rule "
+                       "alone. Give both again with --resume")
+      ->capture_default_str();
   scan_cmd->add_option("--seed", scan.seed, "Seed of every random choice and of the simulator")
       ->capture_default_str();
   scan_cmd->add_option("--threads", scan.threads, "Worker threads (results do not depend on it)")

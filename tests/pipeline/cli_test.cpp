@@ -231,6 +231,19 @@ TEST_F(CliTest, MissingSceneFileAndBadOptionsExitTwo) {
   EXPECT_EQ(run("scan " + scene + " --out " + (dir_ / "o").string() + " --threads 0").status, 2);
   EXPECT_EQ(run("scan " + scene + " --out " + (dir_ / "o").string() + " --planner nope").status, 2);
   EXPECT_EQ(run("scan " + scene).status, 2);  // --out is required
+  // The view rule's shares: each bad one names its option, and nothing is written.
+  for (const char* bad : {"--min-view-fraction 1", "--min-view-fraction -0.1",
+                          "--second-tier-fraction 0.2", "--second-tier-fraction -1",
+                          "--planner random --min-view-fraction 0.1",
+                          "--planner random --second-tier-fraction 0"}) {
+    const Outcome r = run("scan " + scene + " --out " + (dir_ / "rule").string() + " " + bad);
+    EXPECT_EQ(r.status, 2) << bad;
+    const std::string option = std::string(bad).find("--min-view") != std::string::npos
+                                   ? "--min-view-fraction"
+                                   : "--second-tier-fraction";
+    EXPECT_NE(r.output.find(option), std::string::npos) << bad << ": " << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "rule")) << bad;
+  }
   EXPECT_EQ(run("frobnicate").status, 2);
 }
 

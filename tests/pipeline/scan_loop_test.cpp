@@ -183,6 +183,35 @@ TEST(ScanLoop, ChairEndsByItselfAndSafe) {
   EXPECT_GT(second_tier, 0);
 }
 
+// --min-view-fraction and --second-tier-fraction reach the planner: with a 25% bar and the
+// second tier off, every modeling view sees more than 25% of the targets planned for and none
+// comes from the second tier, and the run still ends by itself. (At the defaults the chair's
+// seed-1 run takes views that see 16% and 20%, and second-tier ones; with the second tier off
+// alone it ends no_progress after 19 scans at 0.586, as before the second tier was on.)
+TEST(ScanLoop, TheViewRuleFollowsItsOptions) {
+  const fs::path out = fresh_dir("view_rule");
+  ScanOptions options;
+  options.scene_file = scene_file("chair");
+  options.out_dir = out;
+  options.quiet = true;
+  options.min_view_fraction = 0.25;
+  options.second_tier_fraction = 0.0;
+  const RunReport report = run_scan(options);
+  EXPECT_EQ(report.termination, Termination::kNoProgress) << report.termination_detail;
+  EXPECT_EQ(report.safety.collisions, 0);
+  const nlohmann::json json = read_json(out / "report.json");
+  EXPECT_EQ(json["min_view_fraction"].get<double>(), 0.25);
+  EXPECT_EQ(json["second_tier_fraction"].get<double>(), 0.0);
+  int modeling = 0;
+  for (const auto& s : json["scans"]) {
+    if (s["kind"] != "modeling") continue;
+    ++modeling;
+    EXPECT_EQ(s["view_tier"].get<int>(), 1);
+    EXPECT_GT(s["view_votes"].get<double>(), 0.25 * s["view_targets"].get<double>());
+  }
+  EXPECT_GT(modeling, 0);
+}
+
 TEST(ScanLoop, SameScansAtAnyThreadCount) {
   std::string models[2];
   nlohmann::json scans[2];
