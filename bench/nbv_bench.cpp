@@ -16,6 +16,9 @@
 //    ms_per_target, and ratio = its time per target / the kernel's at 1 thread with 2000 targets.
 //  - BM_Speedup: 1 and 2 threads alternately on 2000 targets, so both see the same machine load;
 //    counter speedup = median 1-thread time / median 2-thread time.
+//  - BM_Select/percent/cap: select_viewpoints() on 2 threads and the reference's plain partial
+//    sort, alternately, on the tensor of all the targets; counters ms, ms_reference (medians),
+//    ratio, selected and identical (1 if both gave the same list).
 //  - BM_Walks/threads: the two segment walks alternately on 2000 targets, the AVX-512 one
 //    (ViewVoter's default where the CPU has it; BM_Votes and BM_Reference use the default) and
 //    the portable scalar one; counters ms_vector, ms_scalar (medians), vector_over_scalar
@@ -219,6 +222,41 @@ BENCHMARK(BM_Walks)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(2.0);
+
+// The ranking of the viewpoints (select_viewpoints, 2 threads) beside the plain partial sort of
+// the reference, alternately, on the tensor of all the chair's targets: the first tier of the 15%
+// rule (NbvConfig's cap of 65,536) and the second (3% of the targets, cap 262,144).
+void BM_Select(benchmark::State& state) {
+  Fixture& f = fixture();
+  ViewVoter voter(Parallelism{2});
+  ViewTensor tensor(f.space.sphere_count());
+  voter.vote(f.all, f.map, f.space, f.config, &tensor);
+  const ViewSelectConfig config{.min_fraction = static_cast<double>(state.range(0)) / 100.0,
+                                .max_count = static_cast<std::size_t>(state.range(1))};
+  std::vector<Viewpoint> got, want;
+  const auto [ms, ms_reference] = alternate_medians(
+      state, [&] { got = select_viewpoints(tensor, f.space, f.all.size(), config, Parallelism{2}); },
+      [&] { want = testing::reference_select_viewpoints(tensor, f.space, f.all.size(), config); });
+  state.counters["ms"] = ms;
+  state.counters["ms_reference"] = ms_reference;
+  state.counters["ratio"] = ms_reference / ms;
+  state.counters["selected"] = static_cast<double>(got.size());
+  state.counters["identical"] =
+      got.size() == want.size() &&
+              std::equal(got.begin(), got.end(), want.begin(),
+                         [](const Viewpoint& a, const Viewpoint& b) {
+                           return a.flat_index == b.flat_index && a.votes == b.votes;
+                         })
+          ? 1.0
+          : 0.0;
+}
+BENCHMARK(BM_Select)
+    ->ArgNames({"percent", "cap"})
+    ->Args({15, 65536})
+    ->Args({3, 262144})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(1.0);
 
 }  // namespace
 }  // namespace insitu

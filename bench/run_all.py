@@ -150,6 +150,17 @@ def row_nbv(r):
             f"{fmt_ratio(ratio)} the brute force")
 
 
+def row_select(r):
+    first, second = "BM_Select/percent:15/cap:65536", "BM_Select/percent:3/cap:262144"
+    c = lambda name, counter: r.counter("nbv", name, counter)
+    return (f"{fmt_time(c(first, 'ms'))} ({c(first, 'selected') / 1e3:.1f}k viewpoints); second tier "
+            f"{fmt_time(c(second, 'ms'))} ({c(second, 'selected') / 1e3:.0f}k)",
+            f"plain partial sort {fmt_time(c(first, 'ms_reference'))}; second tier "
+            f"{fmt_time(c(second, 'ms_reference'))}; "
+            + ("same lists" if min(c(first, 'identical'), c(second, 'identical')) == 1 else "THE LISTS DIFFER"),
+            f"{fmt_ratio(c(first, 'ratio'))}; {fmt_ratio(c(second, 'ratio'))}")
+
+
 def row_arm_check(r):
     ours, fcl, ref = (r.ms("arm_map_check", f"{n}/0") for n in ("BM_Checker", "BM_FclOcTree", "BM_Reference"))
     return fmt_time(ours), f"FCL on the same voxels {fmt_time(fcl)}; plain reference {fmt_time(ref)}", f"{fmt_ratio(fcl / ours)} FCL"
@@ -198,6 +209,8 @@ ROWS = [
     ("CGAL advancing-front mesh of the chair model", "mesh", row_mesh),
     ("both cores at work: `std::execution::par` (oneTBB backend) over `seq`, 10⁷ elements", "parallel", row_parallel),
     ("modeling NBV: 2000 targets into the full 4×32⁴ tensor, occlusion checks included, 2 threads (chair after its first scan)", "nbv", row_nbv),
+    ("ranking the viewpoints by votes (the 15% rule, cap 65,536; the second tier, 3%, cap 262,144), all the chair's targets, 2 threads",
+     "nbv", row_select),
     ("arm status against the map (free / unknown / collision), one configuration", "arm_map_check", row_arm_check),
     ("SBIC-PRM build, 6000 samples, synthetic 3 µs status check, 2 threads", "sbic_prm", row_sbic_build),
     ("SBIC-PRM incremental update after a scan reveals part of the space, 2 threads", "sbic_prm", row_sbic_update),

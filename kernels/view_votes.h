@@ -154,11 +154,17 @@ struct ViewSelectConfig {
 /// The qualifying viewpoints of `tensor` (over `space`), sorted by votes descending, ties by
 /// flat index ascending (deterministic), at most config.max_count of them; empty if none
 /// qualifies. Precondition: tensor.sphere_count() == space.sphere_count().
+/// Work: one parallel pass over the tensor gathers the qualifying counters in flat-index order,
+/// then a counting sort by votes (votes are small integers) places the kept ones, so the cost
+/// is linear in the tensor and in what qualifies; the result does not depend on
+/// parallelism.threads.
 std::vector<Viewpoint> select_viewpoints(const ViewTensor& tensor, const ViewSpace& space,
-                                         std::size_t target_count, const ViewSelectConfig& config);
+                                         std::size_t target_count, const ViewSelectConfig& config,
+                                         Parallelism parallelism = {});
 
 /// The viewpoint with the most votes (the smallest flat index among equals), whatever its
 /// count (0 for an all-zero tensor). Precondition: as select_viewpoints(), tensor not empty.
-Viewpoint best_viewpoint(const ViewTensor& tensor, const ViewSpace& space);
+Viewpoint best_viewpoint(const ViewTensor& tensor, const ViewSpace& space,
+                         Parallelism parallelism = {});
 
 }  // namespace insitu

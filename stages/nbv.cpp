@@ -75,7 +75,8 @@ void NbvStage::run(BufferStore& buffers) {
 void NbvStage::reselect(double min_fraction, std::size_t max_count, ViewCandidates* out) const {
   out->views =
       select_viewpoints(tensor_, space_, out->targets,
-                        ViewSelectConfig{.min_fraction = min_fraction, .max_count = max_count});
+                        ViewSelectConfig{.min_fraction = min_fraction, .max_count = max_count},
+                        voter_.parallelism());
   out->scores.clear();
 }
 
@@ -87,10 +88,11 @@ void NbvStage::rank(const TargetSet& targets, const VoxelGrid& map,
   // from were not seen from there.
   for (std::size_t flat : visited) tensor_.mutable_votes()[flat] = 0;
   out.targets = targets.size();
-  out.best_votes = targets.empty() ? 0 : best_viewpoint(tensor_, space_).votes;
+  out.best_votes = targets.empty() ? 0 : best_viewpoint(tensor_, space_, voter_.parallelism()).votes;
   out.views = select_viewpoints(
       tensor_, space_, targets.size(),
-      ViewSelectConfig{.min_fraction = config_.min_fraction, .max_count = config_.max_candidates});
+      ViewSelectConfig{.min_fraction = config_.min_fraction, .max_count = config_.max_candidates},
+      voter_.parallelism());
   out.scores.clear();
 }
 

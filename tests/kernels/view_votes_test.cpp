@@ -511,6 +511,56 @@ TEST(ViewSelection, SortsByVotesThenIndexAboveTheThreshold) {
   EXPECT_EQ(best_viewpoint(tensor, space).flat_index, 0u);
 }
 
+// The counting-sort selection equals the plain partial sort on tensors full of ties, at every
+// thread count, for thresholds on and between integers and for caps that cut inside a run of
+// equal counts; best_viewpoint() is the first of the maximal counters.
+TEST(ViewSelection, EqualsThePlainSortWithTiesAtAnyThreadCount) {
+  const ViewSpace space = test_space();
+  std::mt19937_64 rng(11);
+  // (targets, min_fraction, max_count): thresholds on an integer (15 of 100, 10 of 200, 0) and
+  // between integers (2.997 of 3, 20.0001), caps below, inside and above what qualifies.
+  const struct {
+    std::size_t targets;
+    double fraction;
+    std::size_t cap;
+  } cases[] = {{100, 0.0, 5000000}, {100, 0.15, 1000}, {200, 0.05, 65536},
+               {3, 0.999, 1},       {100, 0.200001, 5000000}, {3, 0.0, 1000}};
+  for (int trial = 0; trial < 3; ++trial) {
+    ViewTensor tensor(4);
+    auto votes = tensor.mutable_votes();
+    // Mostly zero, the rest small counts (many ties), a few large ones.
+    std::uniform_int_distribution<int> kind(0, 99), small(1, 40), large(41, 400);
+    for (auto& v : votes) {
+      const int k = kind(rng);
+      v = k < 95 ? 0u : k < 99 ? static_cast<std::uint32_t>(small(rng))
+                               : static_cast<std::uint32_t>(large(rng));
+    }
+    if (trial == 2) std::fill(votes.begin(), votes.end(), 7u);  // one run of equal counts
+    for (const auto& c : cases) {
+      if (trial == 2 && c.cap > 65536) continue;  // 4.19 M viewpoints: too many to list
+      const ViewSelectConfig config{.min_fraction = c.fraction, .max_count = c.cap};
+      const std::vector<Viewpoint> want =
+          testing::reference_select_viewpoints(tensor, space, c.targets, config);
+      for (int threads : {1, 2, 3}) {
+        const std::vector<Viewpoint> got =
+            select_viewpoints(tensor, space, c.targets, config, Parallelism{threads});
+        ASSERT_EQ(got.size(), want.size())
+            << trial << " " << c.targets << " " << c.fraction << " " << c.cap << " " << threads;
+        for (std::size_t k = 0; k < got.size(); ++k) {
+          ASSERT_EQ(got[k].flat_index, want[k].flat_index) << k;
+          ASSERT_EQ(got[k].votes, want[k].votes) << k;
+        }
+      }
+    }
+    const auto it = std::max_element(votes.begin(), votes.end());
+    for (int threads : {1, 2, 3}) {
+      const Viewpoint best = best_viewpoint(tensor, space, Parallelism{threads});
+      EXPECT_EQ(best.flat_index, static_cast<std::size_t>(it - votes.begin())) << threads;
+      EXPECT_EQ(best.votes, *it);
+    }
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The viewpoint space.
 

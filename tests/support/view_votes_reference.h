@@ -4,8 +4,10 @@
 // geometric test of the kernel's contract (dot products in double, a plain per-voxel
 // Amanatides-Woo walk in world coordinates with no hierarchy).
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -88,6 +90,28 @@ inline std::vector<std::uint32_t> reference_votes(const TargetSet& targets, cons
         }
       }
   return votes;
+}
+
+// The plain ranking that select_viewpoints() must equal: every counter compared with the
+// threshold in double, then a partial sort by (votes descending, flat index ascending).
+inline std::vector<Viewpoint> reference_select_viewpoints(const ViewTensor& tensor,
+                                                          const ViewSpace& space,
+                                                          std::size_t target_count,
+                                                          const ViewSelectConfig& config) {
+  const double threshold = config.min_fraction * static_cast<double>(target_count);
+  const auto votes = tensor.votes();
+  std::vector<std::pair<std::uint32_t, std::size_t>> found;
+  for (std::size_t k = 0; k < votes.size(); ++k)
+    if (static_cast<double>(votes[k]) > threshold) found.emplace_back(votes[k], k);
+  const std::size_t keep = std::min(config.max_count, found.size());
+  std::partial_sort(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(keep), found.end(),
+                    [](const auto& a, const auto& b) {
+                      return a.first != b.first ? a.first > b.first : a.second < b.second;
+                    });
+  std::vector<Viewpoint> out;
+  for (std::size_t k = 0; k < keep; ++k)
+    out.push_back(space.viewpoint(ViewTensor::unravel(found[k].second), found[k].first));
+  return out;
 }
 
 }  // namespace insitu::testing
