@@ -1115,6 +1115,21 @@ INSITU_HOT void collect_candidates(std::size_t n, const float* position_W, const
   }
 }
 
+// rho[i] = |(x[i], y[i])| in float for n pairs. The pattern cells need theta only to within
+// kThetaPadRad, far above float's rounding; the SSE root is correctly rounded (std::sqrt may set
+// errno, which keeps the compiler from vectorising it).
+INSITU_HOT void xy_norms(std::size_t n, const float* __restrict x, const float* __restrict y,
+                         float* __restrict rho) {
+  std::size_t i = 0;
+#if defined(__SSE2__)
+  for (; i + 4 <= n; i += 4) {
+    const __m128 a = _mm_loadu_ps(x + i), b = _mm_loadu_ps(y + i);
+    _mm_storeu_ps(rho + i, _mm_sqrt_ps(_mm_add_ps(_mm_mul_ps(a, a), _mm_mul_ps(b, b))));
+  }
+#endif
+  for (; i < n; ++i) rho[i] = std::sqrt(x[i] * x[i] + y[i] * y[i]);
+}
+
 // The pattern cell and azimuth bin of each of n pairs (e = (x, y, z), rho = |(x, y)|),
 // vectorisable.
 INSITU_HOT void pattern_cells(std::size_t n, const float* __restrict ex, const float* __restrict ey,
@@ -1440,7 +1455,6 @@ ViewVoteStats ViewVoter::vote(std::size_t n, const float* position_W, const floa
             tk.ex[visible] = static_cast<float>(e0);
             tk.ey[visible] = static_cast<float>(e1);
             tk.ez[visible] = static_cast<float>(e2);
-            tk.erho[visible] = static_cast<float>(std::sqrt(e0 * e0 + e1 * e1));
             visible += tk.clear[c];
           }
         }
@@ -1449,6 +1463,7 @@ ViewVoteStats ViewVoter::vote(std::size_t n, const float* position_W, const floa
           std::memset(counts, 0, sizeof(std::uint32_t) * kViewOrientations);
           continue;
         }
+        xy_norms(visible, tk.ex.data(), tk.ey.data(), tk.erho.data());
         pattern_cells(visible, tk.ex.data(), tk.ey.data(), tk.ez.data(), tk.erho.data(),
                       tk.cell.data(), tk.jstar.data());
         std::int32_t* diff = tk.diff.data();
