@@ -5,6 +5,9 @@
 #include <chrono>
 #include <cstdio>
 
+#include "kernels/view_configs.h"
+#include "schemas/view_tensor.h"
+
 namespace insitu {
 namespace {
 
@@ -23,6 +26,19 @@ ViewConfigStageConfig fallback_view_configs(const PlanningConfig& config) {
 }
 
 }  // namespace
+
+std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough) {
+  const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
+  const Eigen::Vector3d centre = scene.object_bbox.center();
+  std::size_t found = 0;
+  for (std::size_t p = 0; p < space.position_count() && found < enough; ++p) {
+    const Eigen::Vector3d p_W = space.positions_W().col(static_cast<Eigen::Index>(p));
+    const Eigen::Vector3d axis = (centre - p_W).normalized();
+    if (view_configurations(scene.robot, scene.scanner.X_FS, p_W, axis, 8, 0, nullptr, nullptr) > 0)
+      ++found;
+  }
+  return found;
+}
 
 std::vector<JointVector> home_region_configs(const RobotConfig& robot, const JointVector& home_rad,
                                              double arm_rad, double wrist_rad) {

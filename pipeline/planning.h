@@ -95,6 +95,13 @@ std::vector<std::array<Capsule, kNumArmCapsules>> base_region_bodies(const Robot
                                                                      const Pose& X_FS,
                                                                      double upper_arm_m);
 
+/// How many positions of the modeling view space around the object box (ViewSpace::for_object,
+/// the spheres the NBV planners use) the arm can put its scanner at, looking at the box's centre:
+/// an inverse-kinematics solution within the joint limits for one of 8 rolls (obstacles and the
+/// arm's own body are not considered). It stops counting at `enough`. 0 means the box is out of
+/// the arm's reach: no modeling view can ever be taken.
+std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough = 1);
+
 /// What one plan() decided.
 struct PlanStep {
   Plan plan;  ///< kModeling, kExploration, or kNone (no further progress possible)

@@ -170,6 +170,26 @@ TEST(BundledChair, SomeViewpointUnderTheSeatHasAFreeConfiguration) {
   EXPECT_GT(free_viewpoints, 0);
 }
 
+// `scan` refuses an object box the arm cannot look at (view_positions_in_reach() == 0, exit 2).
+// The bundled boxes are in reach from many view positions; the same box moved 3 m further out
+// along x is in reach from none, as the arm's length bounds: the scanner's origin lies within
+// sum(|a|) + sum(|d|) of the base frame's origin plus the mount's offset, and every view
+// position of the moved box is farther than that.
+TEST_P(BundledScene, ObjectBoxIsInTheArmsReach) {
+  Scene scene = load();
+  EXPECT_GT(view_positions_in_reach(scene, 4096), 100u);
+
+  double reach = scene.scanner.X_FS.translation().norm();
+  for (const DhRow& row : scene.robot.dh) reach += std::abs(row.a_m) + std::abs(row.d_m);
+  scene.object_bbox.min.x() += 3.0;
+  scene.object_bbox.max.x() += 3.0;
+  const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
+  const Eigen::Vector3d base = scene.robot.X_WB.translation();
+  for (std::size_t p = 0; p < space.position_count(); ++p)
+    ASSERT_GT((space.positions_W().col(static_cast<Eigen::Index>(p)) - base).norm(), reach) << p;
+  EXPECT_EQ(view_positions_in_reach(scene, 4096), 0u);
+}
+
 INSTANTIATE_TEST_SUITE_P(Scenes, BundledScene, ::testing::Values("chair", "table", "mug"));
 
 }  // namespace

@@ -202,6 +202,12 @@ TEST_F(CliTest, BadScenesExitTwoNamingFileAndFieldAndWriteNothing) {
       {"box outside workspace",
        [](nlohmann::json& s) { s["object_bbox"]["max"] = {3.0, 0.2, 0.9}; },
        "/object_bbox: lies outside the workspace"},
+      {"box out of the arm's reach",
+       [](nlohmann::json& s) {
+         s["workspace"]["max"] = {4.0, 1.1, 1.6};
+         s["object_bbox"] = {{"min", {3.4, -0.2, 0.0}}, {"max", {3.8, 0.2, 0.9}}};
+       },
+       "/object_bbox: out of the arm's reach: from none of the 4096 view positions around it"},
       {"home in collision",
        [](nlohmann::json& s) {
          s["obstacles"].push_back({{"sphere", {{"radius", 0.3}}}, {"pose", {{"xyz", {0.35, -0.15, 1.0}}}}});
