@@ -24,7 +24,7 @@ struct ScanOptions {
   /// --second-tier-fraction: the second tier of that rule (PlanningConfig::
   /// fallback_min_fraction, a share of all the targets); 0 turns it off, leaving the paper's
   /// rule alone. Below min_view_fraction. Both for the torabi planner only (the others have no
-  /// such rule); a resumed run must be given the same two values.
+  /// such rule). The dataset does not record them: --resume continues with the values given.
   double second_tier_fraction = 0.03;
   std::uint64_t seed = 1;
   int threads = 2;
