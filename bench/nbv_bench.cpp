@@ -235,7 +235,8 @@ void BM_Select(benchmark::State& state) {
                                 .max_count = static_cast<std::size_t>(state.range(1))};
   std::vector<Viewpoint> got, want;
   const auto [ms, ms_reference] = alternate_medians(
-      state, [&] { got = select_viewpoints(tensor, f.space, f.all.size(), config, Parallelism{2}); },
+      state,
+      [&] { got = select_viewpoints(tensor, f.space, f.all.size(), config, Parallelism{2}); },
       [&] { want = testing::reference_select_viewpoints(tensor, f.space, f.all.size(), config); });
   state.counters["ms"] = ms;
   state.counters["ms_reference"] = ms_reference;

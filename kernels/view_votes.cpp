@@ -1487,11 +1487,12 @@ ViewVoteStats ViewVoter::vote(std::size_t n, const float* position_W, const floa
 
 namespace {
 
-// The tensor's flat range split into chunks for select_viewpoints() and best_viewpoint(): a few
-// per thread, whole cache lines each.
+// How many chunks select_viewpoints() and best_viewpoint() split the tensor's flat range into:
+// four per thread, each of at least 65,536 counters; one on a single thread.
 std::size_t select_chunks(std::size_t size, Parallelism parallelism) {
   const std::size_t threads = static_cast<std::size_t>(std::max(1, parallelism.threads));
-  return threads == 1 ? 1 : std::min<std::size_t>(4 * threads, std::max<std::size_t>(size >> 16, 1));
+  if (threads == 1) return 1;
+  return std::min<std::size_t>(4 * threads, std::max<std::size_t>(size >> 16, 1));
 }
 
 }  // namespace

@@ -97,13 +97,13 @@ RunReport run_scan(const ScanOptions& options) {
   if (!(options.second_tier_fraction >= 0.0 &&
         (options.second_tier_fraction == 0.0 ||
          options.second_tier_fraction < options.min_view_fraction)))
-    throw InputError("", "--second-tier-fraction", "must be 0 (off) or in (0, --min-view-fraction)");
+    throw InputError("", "--second-tier-fraction",
+                     "must be 0 (off) or in (0, --min-view-fraction)");
   const ScanOptions defaults;
-  if (options.planner != "torabi" && (options.min_view_fraction != defaults.min_view_fraction ||
-                                      options.second_tier_fraction != defaults.second_tier_fraction))
-    throw InputError("", options.min_view_fraction != defaults.min_view_fraction
-                             ? "--min-view-fraction"
-                             : "--second-tier-fraction",
+  const bool own_share = options.min_view_fraction != defaults.min_view_fraction;
+  const bool own_second = options.second_tier_fraction != defaults.second_tier_fraction;
+  if (options.planner != "torabi" && (own_share || own_second))
+    throw InputError("", own_share ? "--min-view-fraction" : "--second-tier-fraction",
                      "applies to --planner torabi only (the paper's planner), not '" +
                          options.planner + "'");
   if (view_positions_in_reach(scene) == 0) {

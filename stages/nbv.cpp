@@ -88,7 +88,8 @@ void NbvStage::rank(const TargetSet& targets, const VoxelGrid& map,
   // from were not seen from there.
   for (std::size_t flat : visited) tensor_.mutable_votes()[flat] = 0;
   out.targets = targets.size();
-  out.best_votes = targets.empty() ? 0 : best_viewpoint(tensor_, space_, voter_.parallelism()).votes;
+  out.best_votes =
+      targets.empty() ? 0 : best_viewpoint(tensor_, space_, voter_.parallelism()).votes;
   out.views = select_viewpoints(
       tensor_, space_, targets.size(),
       ViewSelectConfig{.min_fraction = config_.min_fraction, .max_count = config_.max_candidates},
