@@ -12,8 +12,10 @@
 #include <sstream>
 #include <tuple>
 
+#include "pipeline/planning.h"
 #include "schemas/atomic_file.h"
 #include "schemas/error.h"
+#include "schemas/scene.h"
 #include "stages/view_planner.h"
 
 namespace insitu {
@@ -436,6 +438,10 @@ int run_compare(const CompareOptions& options) {
   for (const fs::path& s : options.scenes)
     if (!stems.insert(s.stem().string()).second)
       throw InputError(s.string(), "scenes", "two scene files with the same name");
+
+  // A bad scene is bad input before anything runs or is written (as `scan` would find it).
+  if (!options.merge)
+    for (const fs::path& s : options.scenes) require_object_in_reach(load_scene(s));
 
   const std::vector<CompareRun> runs = compare_runs(options);
   if (options.list) {

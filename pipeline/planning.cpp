@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "kernels/view_configs.h"
+#include "schemas/error.h"
 #include "schemas/view_tensor.h"
 
 namespace insitu {
@@ -38,6 +39,20 @@ std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough) {
       ++found;
   }
   return found;
+}
+
+void require_object_in_reach(const Scene& scene) {
+  if (view_positions_in_reach(scene) > 0) return;
+  const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
+  char radii[64];
+  std::snprintf(radii, sizeof radii, "%.2f to %.2f m", space.radii_m().front(),
+                space.radii_m().back());
+  throw InputError(scene.file.string(), "/object_bbox",
+                   "out of the arm's reach: from none of the " +
+                       std::to_string(space.position_count()) +
+                       " view positions around it (spheres of " + radii +
+                       " about its centre) can the scanner look at its centre with the joints "
+                       "within their limits");
 }
 
 std::vector<JointVector> home_region_configs(const RobotConfig& robot, const JointVector& home_rad,

@@ -102,6 +102,10 @@ std::vector<std::array<Capsule, kNumArmCapsules>> base_region_bodies(const Robot
 /// the arm's reach: no modeling view can ever be taken.
 std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough = 1);
 
+/// Bad input when view_positions_in_reach(scene) is 0 (`scan` and `compare` check it first).
+/// @throws InputError(scene.file, "/object_bbox", "out of the arm's reach: ...").
+void require_object_in_reach(const Scene& scene);
+
 /// What one plan() decided.
 struct PlanStep {
   Plan plan;  ///< kModeling, kExploration, or kNone (no further progress possible)

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 #include <map>
 #include <memory>
@@ -106,18 +105,7 @@ RunReport run_scan(const ScanOptions& options) {
     throw InputError("", own_share ? "--min-view-fraction" : "--second-tier-fraction",
                      "applies to --planner torabi only (the paper's planner), not '" +
                          options.planner + "'");
-  if (view_positions_in_reach(scene) == 0) {
-    const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
-    char radii[64];
-    std::snprintf(radii, sizeof radii, "%.2f to %.2f m", space.radii_m().front(),
-                  space.radii_m().back());
-    throw InputError(scene.file.string(), "/object_bbox",
-                     "out of the arm's reach: from none of the " +
-                         std::to_string(space.position_count()) +
-                         " view positions around it (spheres of " + radii +
-                         " about its centre) can the scanner look at its centre with the joints "
-                         "within their limits");
-  }
+  require_object_in_reach(scene);
   const Parallelism parallelism{options.threads};
 
   std::unique_ptr<SimExecutor> sim;

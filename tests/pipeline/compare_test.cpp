@@ -148,6 +148,38 @@ TEST_F(CompareCli, ListPrintsOneCommandPerRunAndRunsNothing) {
   EXPECT_EQ(testing::run_insitu("compare " + mug + " --planners nope --out " + (dir_ / "c").string()).status, 2);
 }
 
+// A bad scene stops compare before any run, with exit 2 and the scene's own message, and nothing
+// written: a misspelt key, and an object box out of the arm's reach.
+TEST_F(CompareCli, BadSceneExitsTwoBeforeAnyRun) {
+  std::ifstream in(fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json");
+  const nlohmann::json mug = nlohmann::json::parse(in);
+  nlohmann::json misspelt = mug, far = mug;
+  misspelt["scanner"]["fov_degs"] = 45;
+  far["workspace"]["max"] = {4.0, 0.9, 1.2};
+  far["object_bbox"] = {{"min", {3.4, -0.07, 0.105}}, {"max", {3.55, 0.08, 0.225}}};
+  const struct {
+    const char* name;
+    const nlohmann::json& scene;
+    const char* message;
+  } cases[] = {{"misspelt", misspelt, "/scanner/fov_degs: unknown key"},
+               {"far", far, "/object_bbox: out of the arm's reach"}};
+  const std::string good = (fs::path(INSITU_DATASETS_DIR) / "scenes/table.json").string();
+  for (const auto& c : cases) {
+    nlohmann::json scene = c.scene;
+    scene["objects"][0]["mesh"]["file"] = (fs::path(INSITU_DATASETS_DIR) / "meshes/mug.ply").string();
+    const fs::path file = dir_ / (std::string(c.name) + ".json");
+    std::ofstream(file) << scene.dump(2);
+    for (const char* list : {"", " --list"}) {
+      const auto out = testing::run_insitu("compare " + good + " " + file.string() +
+                                           " --planners torabi --seeds 1 --out " + (dir_ / "c").string() + list);
+      EXPECT_EQ(out.status, 2) << c.name << list << ": " << out.output;
+      EXPECT_NE(out.output.find(file.string() + ": " + c.message), std::string::npos)
+          << c.name << list << ": " << out.output;
+      EXPECT_FALSE(fs::exists(dir_ / "c")) << c.name << list;
+    }
+  }
+}
+
 TEST_F(CompareCli, MergeBuildsTheTablesFromRunFolders) {
   const fs::path out = dir_ / "c";
   auto put = [&](const std::string& id, const nlohmann::json& report) {
