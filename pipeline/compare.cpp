@@ -13,6 +13,7 @@
 #include <tuple>
 
 #include "pipeline/planning.h"
+#include "pipeline/sim/sim_executor.h"
 #include "schemas/atomic_file.h"
 #include "schemas/error.h"
 #include "schemas/scene.h"
@@ -439,9 +440,14 @@ int run_compare(const CompareOptions& options) {
     if (!stems.insert(s.stem().string()).second)
       throw InputError(s.string(), "scenes", "two scene files with the same name");
 
-  // A bad scene is bad input before anything runs or is written (as `scan` would find it).
+  // A bad scene is bad input before anything runs or is written, with the message `scan` would
+  // give: the scene file itself, the object box's reach, the simulated arm at home.
   if (!options.merge)
-    for (const fs::path& s : options.scenes) require_object_in_reach(load_scene(s));
+    for (const fs::path& s : options.scenes) {
+      const Scene scene = load_scene(s);
+      require_object_in_reach(scene);
+      const SimExecutor at_home(scene, /*seed=*/1);  // throws for a home in collision
+    }
 
   const std::vector<CompareRun> runs = compare_runs(options);
   if (options.list) {

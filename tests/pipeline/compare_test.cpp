@@ -149,12 +149,13 @@ TEST_F(CompareCli, ListPrintsOneCommandPerRunAndRunsNothing) {
 }
 
 // A bad scene stops compare before any run, with exit 2 and the scene's own message, and nothing
-// written: a misspelt key, and an object box out of the arm's reach.
+// written: a misspelt key, an object box out of the arm's reach, the arm at home in collision.
 TEST_F(CompareCli, BadSceneExitsTwoBeforeAnyRun) {
   std::ifstream in(fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json");
   const nlohmann::json mug = nlohmann::json::parse(in);
-  nlohmann::json misspelt = mug, far = mug;
+  nlohmann::json misspelt = mug, far = mug, home = mug;
   misspelt["scanner"]["fov_degs"] = 45;
+  home["obstacles"].push_back({{"sphere", {{"radius", 0.3}}}, {"pose", {{"xyz", {0.0, 0.0, 0.5}}}}});
   far["workspace"]["max"] = {4.0, 0.9, 1.2};
   far["object_bbox"] = {{"min", {3.4, -0.07, 0.105}}, {"max", {3.55, 0.08, 0.225}}};
   const struct {
@@ -162,7 +163,8 @@ TEST_F(CompareCli, BadSceneExitsTwoBeforeAnyRun) {
     const nlohmann::json& scene;
     const char* message;
   } cases[] = {{"misspelt", misspelt, "/scanner/fov_degs: unknown key"},
-               {"far", far, "/object_bbox: out of the arm's reach"}};
+               {"far", far, "/object_bbox: out of the arm's reach"},
+               {"home", home, "/robot/home_deg: the arm at its home configuration collides with"}};
   const std::string good = (fs::path(INSITU_DATASETS_DIR) / "scenes/table.json").string();
   for (const auto& c : cases) {
     nlohmann::json scene = c.scene;
