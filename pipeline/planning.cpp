@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "kernels/ur_kinematics.h"
 #include "kernels/view_configs.h"
 #include "schemas/error.h"
 #include "schemas/view_tensor.h"
@@ -42,7 +43,9 @@ std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough) {
 }
 
 void require_object_in_reach(const Scene& scene) {
-  if (view_positions_in_reach(scene) > 0) return;
+  // Without the UR family's geometry there is no inverse kinematics to ask (the planners find no
+  // view configuration at all); such an arm is not judged here.
+  if (!has_ur_geometry(scene.robot.dh) || view_positions_in_reach(scene) > 0) return;
   const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
   char radii[64];
   std::snprintf(radii, sizeof radii, "%.2f to %.2f m", space.radii_m().front(),

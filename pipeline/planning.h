@@ -102,7 +102,9 @@ std::vector<std::array<Capsule, kNumArmCapsules>> base_region_bodies(const Robot
 /// the arm's reach: no modeling view can ever be taken.
 std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough = 1);
 
-/// Bad input when view_positions_in_reach(scene) is 0 (`scan` and `compare` check it first).
+/// Bad input when view_positions_in_reach(scene) is 0 (`scan` and `compare` check it first), for
+/// an arm of the UR family (has_ur_geometry(); other DH tables have no inverse kinematics here
+/// and are not judged).
 /// @throws InputError(scene.file, "/object_bbox", "out of the arm's reach: ...").
 void require_object_in_reach(const Scene& scene);
 
