@@ -31,12 +31,11 @@ ViewConfigStageConfig fallback_view_configs(const PlanningConfig& config) {
 
 std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough) {
   const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
-  const Eigen::Vector3d centre = scene.object_bbox.center();
   std::size_t found = 0;
-  for (std::size_t p = 0; p < space.position_count() && found < enough; ++p) {
-    const Eigen::Vector3d p_W = space.positions_W().col(static_cast<Eigen::Index>(p));
-    const Eigen::Vector3d axis = (centre - p_W).normalized();
-    if (view_configurations(scene.robot, scene.scanner.X_FS, p_W, axis, 8, 0, nullptr, nullptr) > 0)
+  for (const Viewpoint& v : centre_facing_views(space, {})) {
+    if (found >= enough) break;
+    if (view_configurations(scene.robot, scene.scanner.X_FS, v.position_W, v.axis_W, 8, 0, nullptr,
+                            nullptr) > 0)
       ++found;
   }
   return found;

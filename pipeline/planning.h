@@ -96,7 +96,8 @@ std::vector<std::array<Capsule, kNumArmCapsules>> base_region_bodies(const Robot
                                                                      double upper_arm_m);
 
 /// How many positions of the modeling view space around the object box (ViewSpace::for_object,
-/// the spheres the NBV planners use) the arm can put its scanner at, looking at the box's centre:
+/// the spheres the NBV planners use) the arm can put its scanner at, looking at the box's centre
+/// (the centre-facing views of stages/view_planner.h):
 /// an inverse-kinematics solution within the joint limits for one of 8 rolls (obstacles and the
 /// arm's own body are not considered). It stops counting at `enough`. 0 means the box is out of
 /// the arm's reach: no modeling view can ever be taken.
