@@ -1,11 +1,14 @@
 #include "schemas/json_schema.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
-#include <regex>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
@@ -34,31 +37,59 @@ namespace {
 using nlohmann::json;
 using Tokens = std::vector<std::string>;
 
-// ---------------------------------------------------------------------------------------------
-// JSON pointers
-
-std::string escape_pointer_token(const std::string& token) {
-  std::string out;
-  for (char c : token) {
-    if (c == '~') {
-      out += "~0";
-    } else if (c == '/') {
-      out += "~1";
-    } else {
-      out += c;
-    }
-  }
-  return out;
-}
-
+// RFC 6901: "~" and "/" in a token are escaped.
 std::string to_pointer(const Tokens& tokens) {
+  json::json_pointer pointer;
+  for (const std::string& token : tokens) pointer /= token;
+  return pointer.to_string();
+}
+
+std::string in_quotes(const std::string& s) { return json(s).dump(); }
+
+std::string join(const std::vector<std::string>& items, const char* separator) {
   std::string out;
-  for (const std::string& t : tokens) out += "/" + escape_pointer_token(t);
+  for (const std::string& item : items) out += (out.empty() ? "" : separator) + item;
   return out;
 }
 
-// valijson's context is {"<root>", "[key]", "[3]", ...}. An object key and an array index are
-// written alike, exactly as in a JSON pointer, so no information is lost.
+// ---------------------------------------------------------------------------------------------
+// Schemas, parsed once
+
+struct CompiledSchema {
+  json document;            // the schema text, parsed: what the messages are made from
+  valijson::Schema schema;  // valijson's form of it: what decides validity
+};
+
+// Never freed: the schemas a process validates against are a fixed few (the embedded files, the
+// protocol's definitions, the branches of their oneOfs), and callers keep references.
+const CompiledSchema& compiled(std::string_view text) {
+  static std::mutex mutex;
+  static std::map<std::string, std::unique_ptr<const CompiledSchema>, std::less<>> cache;
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (const auto it = cache.find(text); it != cache.end()) return *it->second;
+  auto entry = std::make_unique<CompiledSchema>();
+  try {
+    entry->document = json::parse(text);
+    valijson::SchemaParser(valijson::SchemaParser::kDraft7)
+        .populateSchema(valijson::adapters::NlohmannJsonAdapter(entry->document), entry->schema);
+  } catch (const std::exception& e) {
+    throw std::logic_error(std::string("invalid JSON Schema: ") + e.what());
+  }
+  return *cache.emplace(std::string(text), std::move(entry)).first->second;
+}
+
+// A Validator is cheap and keeps a regex cache, so each call has its own: the Schema is only
+// read, which makes concurrent validations against one CompiledSchema safe.
+bool conforms(const CompiledSchema& c, const json& document, valijson::ValidationResults* results) {
+  valijson::Validator validator(valijson::Validator::kStrongTypes);
+  return validator.validate(c.schema, valijson::adapters::NlohmannJsonAdapter(document), results);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Where a violation is: valijson's context, {"<root>", "[key]", "[3]", ...}, is a JSON pointer
+// whose tokens are bracketed; an object key and an array index are written alike, as in a
+// pointer, so no information is lost.
+
 Tokens tokens_from_context(const std::vector<std::string>& context) {
   Tokens tokens;
   for (std::size_t i = 1; i < context.size(); ++i) {
@@ -68,171 +99,77 @@ Tokens tokens_from_context(const std::vector<std::string>& context) {
   return tokens;
 }
 
-// The instance value at `tokens`, or nullptr if there is none.
-const json* instance_at(const json& document, const Tokens& tokens) {
-  const json* node = &document;
-  for (const std::string& t : tokens) {
-    if (node->is_object()) {
-      auto it = node->find(t);
-      if (it == node->end()) return nullptr;
-      node = &*it;
-    } else if (node->is_array()) {
-      std::size_t index = 0;
-      try {
-        index = std::stoul(t);
-      } catch (const std::exception&) {
-        return nullptr;
-      }
-      if (index >= node->size()) return nullptr;
-      node = &(*node)[index];
-    } else {
-      return nullptr;
-    }
-  }
-  return node;
+const json* member(const json& object, const char* key) {
+  const auto it = object.find(key);
+  return it == object.end() ? nullptr : &*it;
 }
 
-// ---------------------------------------------------------------------------------------------
-// The schema nodes that apply at an instance location. valijson says *where* and *which kind*
-// of constraint failed but not its parameters (the expected type, the allowed keys, the
-// bound), so we walk the schema text along the same path to find them.
-
-class SchemaWalker {
- public:
-  explicit SchemaWalker(const json& root) : root_(root) {}
-
-  /// Every schema object that applies at `tokens` of `document`, through $ref, allOf, anyOf,
-  /// oneOf and if/then/else (the union over all branches: good enough to name expectations).
-  std::vector<const json*> nodes_at(const json& document, const Tokens& tokens) const {
-    std::vector<const json*> nodes;
-    expand(&root_, 0, &nodes);
-    const json* instance = &document;
-    for (const std::string& token : tokens) {
-      std::vector<const json*> next;
-      for (const json* node : nodes) step(*node, instance, token, &next);
-      nodes = std::move(next);
-      instance = instance_at(*instance, {token});
-      if (instance == nullptr || nodes.empty()) break;
-    }
-    return nodes;
+// Follows local "$ref"s (draft 7: a $ref's siblings are ignored). nullptr for anything but an
+// object schema.
+const json* resolve(const json& root, const json* node) {
+  for (int hops = 0; node != nullptr && node->is_object() && node->contains("$ref"); ++hops) {
+    const json& ref = node->at("$ref");
+    if (hops > 32 || !ref.is_string() || ref.get<std::string>().rfind('#', 0) != 0) return nullptr;
+    const json::json_pointer pointer(ref.get<std::string>().substr(1));
+    node = root.contains(pointer) ? &root.at(pointer) : nullptr;
   }
+  return node != nullptr && node->is_object() ? node : nullptr;
+}
 
- private:
-  void expand(const json* node, int depth, std::vector<const json*>* out) const {
-    if (depth > 32 || node == nullptr || !node->is_object()) return;
-    auto ref = node->find("$ref");
-    if (ref != node->end() && ref->is_string()) {
-      // Draft 7: the siblings of a $ref are ignored.
-      expand(resolve(ref->get<std::string>()), depth + 1, out);
-      return;
-    }
-    if (std::find(out->begin(), out->end(), node) != out->end()) return;
-    out->push_back(node);
-    for (const char* key : {"allOf", "anyOf", "oneOf"}) {
-      auto it = node->find(key);
-      if (it == node->end() || !it->is_array()) continue;
-      for (const json& sub : *it) expand(&sub, depth + 1, out);
-    }
-    for (const char* key : {"then", "else"}) {
-      auto it = node->find(key);
-      if (it != node->end()) expand(&*it, depth + 1, out);
-    }
-  }
-
-  const json* resolve(const std::string& ref) const {
-    if (ref.empty() || ref[0] != '#') return nullptr;  // only local references are embedded
-    try {
-      return &root_.at(json::json_pointer(ref.substr(1)));
-    } catch (const json::exception&) {
-      return nullptr;
-    }
-  }
-
-  void step(const json& node, const json* instance, const std::string& token,
-            std::vector<const json*>* out) const {
-    if (instance == nullptr) return;
-    if (instance->is_object()) {
-      auto props = node.find("properties");
-      if (props != node.end() && props->is_object() && props->contains(token)) {
-        expand(&(*props)[token], 0, out);
-        return;
-      }
-      bool matched = false;
-      auto patterns = node.find("patternProperties");
-      if (patterns != node.end() && patterns->is_object()) {
-        for (auto it = patterns->begin(); it != patterns->end(); ++it) {
-          if (std::regex_search(token, std::regex(it.key()))) {
-            expand(&it.value(), 0, out);
-            matched = true;
-          }
-        }
-      }
-      auto additional = node.find("additionalProperties");
-      if (!matched && additional != node.end()) expand(&*additional, 0, out);
-    } else if (instance->is_array()) {
-      std::size_t index = 0;
-      try {
-        index = std::stoul(token);
-      } catch (const std::exception&) {
-        return;
-      }
-      auto items = node.find("items");
-      if (items == node.end()) return;
-      if (items->is_object()) {
-        expand(&*items, 0, out);
-      } else if (items->is_array()) {
-        if (index < items->size()) {
-          expand(&(*items)[index], 0, out);
-        } else if (auto extra = node.find("additionalItems"); extra != node.end()) {
-          expand(&*extra, 0, out);
-        }
-      }
-    }
-  }
-
-  const json& root_;
+struct Place {
+  const json* instance = nullptr;
+  const json* schema = nullptr;  // the subschema that applies to `instance`, or nullptr
 };
 
-// The first value of `key` among `nodes`, or nullptr.
-const json* find_keyword(const std::vector<const json*>& nodes, const char* key) {
-  for (const json* node : nodes) {
-    auto it = node->find(key);
-    if (it != node->end()) return &*it;
+// The instance at `tokens` and its subschema, reached through properties, additionalProperties
+// and items as the validator does.
+Place locate(const json& document, const json& root, const Tokens& tokens) {
+  Place place{&document, resolve(root, &root)};
+  for (const std::string& token : tokens) {
+    const json::json_pointer step = json::json_pointer() / token;
+    if (!place.instance->contains(step)) return {};
+    const json* subschema = nullptr;
+    if (place.schema != nullptr) {
+      const json* properties = member(*place.schema, "properties");
+      subschema = place.instance->is_array()                  ? member(*place.schema, "items")
+                  : properties && properties->contains(token) ? &properties->at(token)
+                                                              : member(*place.schema, "additionalProperties");
+    }
+    place = {&place.instance->at(step), resolve(root, subschema)};
   }
-  return nullptr;
+  return place;
 }
 
 // ---------------------------------------------------------------------------------------------
-// Human messages
+// What is wrong: the first keyword of the subschema that the instance breaks, in insitu's words.
 
-std::string in_quotes(const std::string& s) { return json(s).dump(); }
-
-std::string type_name(const json& v) {
-  switch (v.type()) {
-    case json::value_t::object: return "object";
-    case json::value_t::array: return "array";
-    case json::value_t::string: return "string";
-    case json::value_t::boolean: return "boolean";
-    case json::value_t::null: return "null";
-    default: return "number";
-  }
-}
-
-// "string \"abc\"", "number 2.5", "object": the value itself when it is short.
-std::string describe_value(const json& v) {
-  if (v.is_structured()) return type_name(v);
+// The value as JSON text, cut short: a message quotes it, whatever its size.
+std::string short_dump(const json& v) {
   std::string text = v.dump();
-  if (text.size() > 40) text = text.substr(0, 37) + "...";
-  return type_name(v) + " " + text;
+  return text.size() > 40 ? text.substr(0, 37) + "..." : text;
 }
 
-std::string join(const std::vector<std::string>& items, const std::string& last_sep) {
-  std::string out;
-  for (std::size_t i = 0; i < items.size(); ++i) {
-    if (i > 0) out += (i + 1 == items.size()) ? last_sep : ", ";
-    out += items[i];
-  }
-  return out;
+// "string \"abc\"", "number 2.5", "object": after a type, the value's type and the value.
+std::string describe_value(const json& v) {
+  const char* type = v.is_object()    ? "object"
+                     : v.is_array()   ? "array"
+                     : v.is_string()  ? "string"
+                     : v.is_boolean() ? "boolean"
+                     : v.is_null()    ? "null"
+                                      : "number";
+  return v.is_structured() ? type : type + (" " + short_dump(v));
+}
+
+// ", got 2.5", ", got \"ur3\"": after a bound or an enum, where the type is right.
+std::string got_value(const json& v) {
+  return ", got " + (v.is_structured() ? describe_value(v) : short_dump(v));
+}
+
+bool has_type(const json& v, const std::string& type) {
+  return type == "object" ? v.is_object() : type == "array" ? v.is_array()
+       : type == "string" ? v.is_string() : type == "boolean" ? v.is_boolean()
+       : type == "null" ? v.is_null() : type == "integer" ? v.is_number_integer()
+       : type == "number" && v.is_number();
 }
 
 std::size_t edit_distance(const std::string& a, const std::string& b) {
@@ -250,251 +187,166 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
   return row[b.size()];
 }
 
-std::string unknown_key_message(const std::string& key, const std::vector<const json*>& nodes) {
-  std::vector<std::string> allowed;
-  for (const json* node : nodes) {
-    auto props = node->find("properties");
-    if (props == node->end() || !props->is_object()) continue;
-    for (auto it = props->begin(); it != props->end(); ++it) {
-      if (std::find(allowed.begin(), allowed.end(), it.key()) == allowed.end()) {
-        allowed.push_back(it.key());
-      }
-    }
-  }
+// Suggests a close misspelling (at most 2 edits), else lists the allowed keys.
+std::string unknown_key_message(const std::string& key, const json* properties) {
   std::string message = "unknown key " + in_quotes(key);
-  if (allowed.empty()) return message;
+  if (properties == nullptr || properties->empty()) return message;
+  std::vector<std::string> allowed;
   std::string best;
-  std::size_t best_distance = 3;  // suggest only close misspellings
-  for (const std::string& a : allowed) {
-    const std::size_t d = edit_distance(key, a);
-    if (d < best_distance && d < a.size()) {
-      best = a;
+  std::size_t best_distance = 3;
+  for (const auto& [name, subschema] : properties->items()) {
+    allowed.push_back(in_quotes(name));
+    const std::size_t d = edit_distance(key, name);
+    if (d < best_distance && d < name.size()) {
+      best = name;
       best_distance = d;
     }
   }
   if (!best.empty()) return message + " (did you mean " + in_quotes(best) + "?)";
-  std::vector<std::string> q;
-  for (const std::string& a : allowed) q.push_back(in_quotes(a));
-  return message + " (allowed: " + join(q, ", ") + ")";
+  return message + " (allowed: " + join(allowed, ", ") + ")";
 }
 
-std::string expected_types(const std::vector<const json*>& nodes) {
-  std::vector<std::string> types;
-  auto add = [&](const json& t) {
-    if (t.is_string() && std::find(types.begin(), types.end(), t.get<std::string>()) == types.end()) {
-      types.push_back(t.get<std::string>());
-    }
-  };
-  for (const json* node : nodes) {
-    auto it = node->find("type");
-    if (it == node->end()) continue;
-    if (it->is_array()) {
-      for (const json& t : *it) add(t);
-    } else {
-      add(*it);
-    }
-  }
-  return types.empty() ? "another type" : join(types, " or ");
-}
-
-// ", got string \"abc\"" (after a type) or ", got 2.5" (after a bound, where the type is right).
-std::string got(const json* instance) {
-  return instance != nullptr ? ", got " + describe_value(*instance) : "";
-}
-std::string got_value(const json* instance) {
-  if (instance == nullptr) return "";
-  return instance->is_structured() ? got(instance) : ", got " + instance->dump();
-}
-
-std::string bound_text(const std::vector<const json*>& nodes, const char* keyword,
-                       const std::string& fallback) {
-  const json* bound = find_keyword(nodes, keyword);
-  return bound != nullptr && bound->is_number() ? bound->dump() : fallback;
-}
-
-// The number at the end of a valijson message such as "... greater than 1.000000".
-std::string trailing_number(const std::string& description) {
-  const std::size_t space = description.rfind(' ');
-  std::string n = space == std::string::npos ? description : description.substr(space + 1);
-  while (!n.empty() && (n.back() == '.' || n.back() == ' ')) n.pop_back();
-  return n;
-}
-
-std::string items_message(const std::vector<const json*>& nodes, const json* instance,
-                          bool too_few) {
-  const json* min_items = find_keyword(nodes, "minItems");
-  const json* max_items = find_keyword(nodes, "maxItems");
-  const std::string count =
-      instance != nullptr && instance->is_array() ? ", got " + std::to_string(instance->size()) : "";
+std::string items_message(const json* min_items, const json* max_items, std::size_t count) {
   auto items = [](const json& n) { return n.dump() + (n == 1 ? " item" : " items"); };
+  const std::string got = ", got " + std::to_string(count);
   if (min_items != nullptr && max_items != nullptr && *min_items == *max_items) {
-    return "expected exactly " + items(*min_items) + count;
+    return "expected exactly " + items(*min_items) + got;
   }
-  if (too_few && min_items != nullptr) return "expected at least " + items(*min_items) + count;
-  if (!too_few && max_items != nullptr) return "expected at most " + items(*max_items) + count;
-  return too_few ? "too few items" + count : "too many items" + count;
+  const bool too_few = min_items != nullptr && count < min_items->get<std::size_t>();
+  return too_few ? "expected at least " + items(*min_items) + got
+                 : "expected at most " + items(*max_items) + got;
 }
 
-bool starts_with(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
-
-// Between the first "'" and the last "'" of a valijson message.
-std::string quoted_name(const std::string& description) {
-  const std::size_t first = description.find('\'');
-  const std::size_t last = description.rfind('\'');
-  if (first == std::string::npos || last <= first) return "";
-  return description.substr(first + 1, last - first - 1);
-}
-
-// valijson messages that only say "a child failed"; the child's own error is also reported.
-bool is_wrapper(const std::string& d) {
-  return starts_with(d, "Failed to validate against schema associated with property name") ||
-         starts_with(d, "Failed to validate against schema associated with pattern") ||
-         starts_with(d, "Failed to validate item #") ||
-         starts_with(d, "Failed to validate against any child schemas allowed by oneOf") ||
-         starts_with(d, "Failed to validate against any schemas allowed by anyOf") ||
-         starts_with(d, "Failed to validate against additional properties schema") ||
-         starts_with(d, "Failed to validate against a conditional schema") ||
-         starts_with(d, "Failed to validate against dependent schema");
-}
-
-bool is_one_of_failure(const std::string& d) {
-  return starts_with(d, "Failed to validate against any child schemas allowed by oneOf") ||
-         starts_with(d, "Failed to validate against exactly one child schema");
+// valijson judges each alternative on its own, with the root's definitions for its $refs.
+std::size_t matching_branches(const json& root, const json& one_of, const json& value) {
+  std::size_t matched = 0;
+  for (json branch : one_of) {
+    for (const char* defs : {"$defs", "definitions"}) {
+      if (branch.is_object() && root.contains(defs)) branch[defs] = root.at(defs);
+    }
+    matched += branch.is_boolean() ? branch.get<bool>() : conforms(compiled(branch.dump()), value, nullptr);
+  }
+  return matched;
 }
 
 struct Violation {
-  Tokens tokens;          ///< where to point the user (an unknown key: the key itself)
-  std::size_t depth = 0;  ///< how specific it is: the depth of the constraint that failed, +1
-                          ///< for an unknown key (the key itself is the culprit)
-  bool is_type = false;
+  Tokens where;  // the instance at fault; for a key that is missing or unknown, the key itself
   std::string message;
 };
 
-Violation translate(const valijson::ValidationResults::Error& error, const json& document,
-                    const SchemaWalker& walker) {
-  const std::string& d = error.description;
-  Violation v;
-  v.tokens = tokens_from_context(error.context);
-  v.depth = v.tokens.size();
-  const std::vector<const json*> nodes = walker.nodes_at(document, v.tokens);
-  const json* instance = instance_at(document, v.tokens);
+// The first keyword of `schema` that `value` (at `where`) breaks, in the order of json_schema.h.
+std::optional<Violation> explain(const json& root, const json& schema, const json& value,
+                                 const Tokens& where) {
+  auto here = [&](std::string message) { return Violation{where, std::move(message)}; };
+  auto at_key = [&](const std::string& key, std::string message) {
+    Tokens tokens = where;
+    tokens.push_back(key);
+    return Violation{tokens, std::move(message)};
+  };
 
-  if (starts_with(d, "Value type not permitted")) {
-    v.is_type = true;
-    v.message = "expected " + expected_types(nodes) + got(instance);
-  } else if (starts_with(d, "Object contains a property that could not be validated")) {
-    const std::string key = quoted_name(d.substr(d.rfind(": '") + 1));
-    v.message = unknown_key_message(key, nodes);
-    v.tokens.push_back(key);
-    v.depth += 1;
-  } else if (starts_with(d, "Missing required property")) {
-    // Named at the missing key's path, but as specific as its parent (a oneOf of "required"
-    // alternatives fails at the parent and should say so there).
-    const std::string key = quoted_name(d);
-    v.tokens.push_back(key);
-    v.message = "missing required key " + in_quotes(key);
-  } else if (starts_with(d, "Missing dependency")) {
-    const std::string missing = quoted_name(d);
-    std::string owner;
-    if (const json* deps = find_keyword(nodes, "dependencies"); deps != nullptr && instance != nullptr) {
-      for (auto it = deps->begin(); it != deps->end(); ++it) {
-        if (instance->contains(it.key()) && it->is_array() &&
-            std::find(it->begin(), it->end(), json(missing)) != it->end()) {
-          owner = it.key();
-          break;
+  if (const json* type = member(schema, "type")) {
+    std::vector<std::string> types;
+    for (const json& t : type->is_array() ? *type : json::array({*type})) types.push_back(t.get<std::string>());
+    auto is = [&](const std::string& t) { return has_type(value, t); };
+    if (std::none_of(types.begin(), types.end(), is)) {
+      return here("expected " + join(types, " or ") + ", got " + describe_value(value));
+    }
+  }
+  if (const json* values = member(schema, "enum");
+      values != nullptr && std::find(values->begin(), values->end(), value) == values->end()) {
+    std::vector<std::string> allowed;
+    for (const json& v : *values) allowed.push_back(v.dump());
+    return here("expected one of " + join(allowed, ", ") + got_value(value));
+  }
+  if (value.is_object()) {
+    const json* properties = member(schema, "properties");
+    if (const json* extra = member(schema, "additionalProperties"); extra && *extra == false) {
+      for (const auto& [key, v] : value.items()) {
+        if (properties == nullptr || !properties->contains(key)) {
+          return at_key(key, unknown_key_message(key, properties));
         }
       }
     }
-    v.message = owner.empty() ? "missing key " + in_quotes(missing)
-                              : in_quotes(owner) + " requires " + in_quotes(missing) + ", which is missing";
-  } else if (starts_with(d, "Failed to match against any enum values")) {
-    std::vector<std::string> values;
-    if (const json* e = find_keyword(nodes, "enum"); e != nullptr && e->is_array()) {
-      for (const json& value : *e) values.push_back(value.dump());
+    for (const json& key : schema.value("required", json::array())) {
+      const std::string& name = key.get_ref<const std::string&>();
+      if (!value.contains(name)) return at_key(name, "missing required key " + in_quotes(name));
     }
-    v.message = "expected one of " + join(values, ", ") + got_value(instance);
-  } else if (starts_with(d, "Expected number greater than or equal to")) {
-    v.message = "must be at least " + bound_text(nodes, "minimum", trailing_number(d)) + got_value(instance);
-  } else if (starts_with(d, "Expected number greater than")) {
-    v.message = "must be greater than " + bound_text(nodes, "exclusiveMinimum", trailing_number(d)) +
-                got_value(instance);
-  } else if (starts_with(d, "Expected number less than or equal to")) {
-    v.message = "must be at most " + bound_text(nodes, "maximum", trailing_number(d)) + got_value(instance);
-  } else if (starts_with(d, "Expected number less than")) {
-    v.message = "must be less than " + bound_text(nodes, "exclusiveMaximum", trailing_number(d)) +
-                got_value(instance);
-  } else if (starts_with(d, "Array should contain no fewer than")) {
-    v.message = items_message(nodes, instance, true);
-  } else if (starts_with(d, "Array should contain no more than") ||
-             starts_with(d, "Array contains more items than allowed")) {
-    v.message = items_message(nodes, instance, false);
-  } else if (starts_with(d, "String should be no fewer than")) {
-    const json* n = find_keyword(nodes, "minLength");
-    v.message = n != nullptr && *n == 1 ? "must not be empty"
-                                        : "must be at least " + trailing_number(d) + " characters long";
-  } else if (is_one_of_failure(d)) {
-    const json* custom = find_keyword(nodes, "x-oneOf-message");
-    if (custom != nullptr && custom->is_string()) {
-      v.message = custom->get<std::string>();
-    } else if (starts_with(d, "Failed to validate against exactly one")) {
-      v.message = "matches more than one of the allowed forms";
-    } else {
-      v.message = "matches none of the allowed forms";
-    }
-  } else {
-    v.message = d;  // a constraint we do not use in our schemas; valijson's words
-    if (!v.message.empty()) v.message[0] = static_cast<char>(std::tolower(v.message[0]));
-    while (!v.message.empty() && v.message.back() == '.') v.message.pop_back();
   }
-  return v;
+  // Before dependencies: a oneOf of alternative key sets says what to give instead.
+  if (const json* one_of = member(schema, "oneOf")) {
+    if (const std::size_t matched = matching_branches(root, *one_of, value); matched != 1) {
+      const json* custom = member(schema, "x-oneOf-message");
+      return here(custom != nullptr ? custom->get<std::string>()
+                  : matched == 0    ? "matches none of the allowed forms"
+                                    : "matches more than one of the allowed forms");
+    }
+  }
+  if (const json* dependencies = member(schema, "dependencies"); dependencies && value.is_object()) {
+    for (const auto& [key, needed] : dependencies->items()) {
+      if (!value.contains(key) || !needed.is_array()) continue;  // a schema dependency: unexplained
+      for (const json& n : needed) {
+        const std::string& name = n.get_ref<const std::string&>();
+        if (!value.contains(name)) {
+          return here(in_quotes(key) + " requires " + in_quotes(name) + ", which is missing");
+        }
+      }
+    }
+  }
+  if (value.is_number()) {
+    const double x = value.get<double>();
+    const struct {
+      const char* keyword;
+      bool (*breaks)(double x, double bound);
+      const char* words;
+    } bounds[] = {{"minimum", [](double v, double b) { return v < b; }, "must be at least "},
+                  {"exclusiveMinimum", [](double v, double b) { return v <= b; }, "must be greater than "},
+                  {"maximum", [](double v, double b) { return v > b; }, "must be at most "},
+                  {"exclusiveMaximum", [](double v, double b) { return v >= b; }, "must be less than "}};
+    for (const auto& bound : bounds) {
+      const json* b = member(schema, bound.keyword);
+      if (b != nullptr && bound.breaks(x, b->get<double>())) {
+        return here(bound.words + b->dump() + got_value(value));
+      }
+    }
+  }
+  if (const json* min_length = member(schema, "minLength"); min_length && value.is_string()) {
+    // Characters, not bytes: the UTF-8 bytes that do not continue a character.
+    const std::string& s = value.get_ref<const std::string&>();
+    const auto length = std::count_if(s.begin(), s.end(), [](char c) { return (c & 0xC0) != 0x80; });
+    if (length < min_length->get<std::int64_t>()) {
+      return here(*min_length == 1 ? "must not be empty"
+                                   : "must be at least " + min_length->dump() + " characters long");
+    }
+  }
+  if (value.is_array()) {
+    const json* min_items = member(schema, "minItems");
+    const json* max_items = member(schema, "maxItems");
+    if ((min_items && value.size() < min_items->get<std::size_t>()) ||
+        (max_items && value.size() > max_items->get<std::size_t>())) {
+      return here(items_message(min_items, max_items, value.size()));
+    }
+  }
+  return std::nullopt;
 }
 
-// The most specific violation: the deepest; at equal depth a type error (nothing else there can
-// be judged on a value of the wrong type), then a failed oneOf (its message names the
-// alternatives, where its branches' "missing X" would mislead), then the first reported.
+// The most specific violation: valijson's failing places, deepest first (a failure deeper down
+// also fails every enclosing object, and says more), explained by the first place whose
+// subschema the value visibly breaks.
 Violation most_specific(const valijson::ValidationResults& results, const json& document,
-                        const SchemaWalker& walker) {
-  std::vector<Violation> leaves;
-  std::vector<Violation> one_ofs;
+                        const json& root) {
+  std::vector<Tokens> places;
   for (const valijson::ValidationResults::Error& error : results) {
-    if (is_one_of_failure(error.description)) {
-      one_ofs.push_back(translate(error, document, walker));
-      if (starts_with(error.description, "Failed to validate against exactly one")) {
-        leaves.push_back(one_ofs.back());
-      }
-    } else if (!is_wrapper(error.description)) {
-      leaves.push_back(translate(error, document, walker));
-    }
+    Tokens tokens = tokens_from_context(error.context);
+    if (std::find(places.begin(), places.end(), tokens) == places.end()) places.push_back(std::move(tokens));
   }
-  if (leaves.empty() && !one_ofs.empty()) return one_ofs.front();
-  if (leaves.empty()) return Violation{{}, 0, false, "does not match the schema"};
-
-  std::size_t deepest = 0;
-  for (const Violation& v : leaves) deepest = std::max(deepest, v.depth);
-  const Violation* chosen = nullptr;
-  for (const Violation& v : leaves) {
-    if (v.depth == deepest && v.is_type) {
-      chosen = &v;
-      break;
-    }
+  std::stable_sort(places.begin(), places.end(),
+                   [](const Tokens& a, const Tokens& b) { return a.size() > b.size(); });
+  for (const Tokens& tokens : places) {
+    const Place place = locate(document, root, tokens);
+    if (place.schema == nullptr) continue;
+    if (auto violation = explain(root, *place.schema, *place.instance, tokens)) return *violation;
   }
-  if (chosen == nullptr) {
-    for (const Violation& v : one_ofs) {
-      if (v.depth == deepest) {
-        chosen = &v;
-        break;
-      }
-    }
-  }
-  if (chosen == nullptr) {
-    for (const Violation& v : leaves) {
-      if (v.depth == deepest) {
-        chosen = &v;
-        break;
-      }
-    }
-  }
-  return *chosen;
+  return {places.empty() ? Tokens{} : places.front(), "does not match the schema"};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -559,25 +411,12 @@ class DuplicateKeyCheck {
 
 void validate_json(const nlohmann::json& document, std::string_view schema_json,
                    const std::string& file) {
-  const json schema_doc = json::parse(schema_json);  // ours: a syntax error here is a bug
-  valijson::Schema schema;
-  valijson::SchemaParser parser(valijson::SchemaParser::kDraft7);
-  const valijson::adapters::NlohmannJsonAdapter schema_adapter(schema_doc);
-  try {
-    parser.populateSchema(schema_adapter, schema);
-  } catch (const std::exception& e) {
-    throw std::logic_error(std::string("invalid JSON Schema: ") + e.what());
-  }
-
-  valijson::Validator validator(valijson::Validator::kStrongTypes);
+  const CompiledSchema& c = compiled(schema_json);
   valijson::ValidationResults results;
-  const valijson::adapters::NlohmannJsonAdapter target(document);
-  if (validator.validate(schema, target, &results)) return;
-
-  const Violation v = most_specific(results, document, SchemaWalker(schema_doc));
-  throw InputError(file, to_pointer(v.tokens), v.message);
+  if (conforms(c, document, &results)) return;
+  const Violation v = most_specific(results, document, c.document);
+  throw InputError(file, to_pointer(v.where), v.message);
 }
-
 nlohmann::json parse_json_text(const std::string& text, const std::string& file) {
   try {
     return json::parse(text, DuplicateKeyCheck(file));

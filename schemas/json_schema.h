@@ -11,22 +11,44 @@ namespace insitu {
 
 /// Validates `document` against the JSON Schema (draft 7) text `schema_json` (valijson, strict
 /// types: 2.0 is not an "integer"). Only local "$ref"s ("#/$defs/x") are resolved.
-/// @throws InputError(file, json_pointer, message) for the most specific violation (the deepest;
-///         at equal depth a wrong type, then a failed oneOf, then the first reported). The
-///         pointer is RFC 6901 ("" for the document itself). Messages:
-///           /robot/presett: unknown key "presett" (did you mean "preset"?)
-///           /extra: unknown key "extra" (allowed: "name", "robot", ...)
-///           /name: missing required key "name"            (the missing key's own path)
-///           /scanner/fov_deg: expected number, got string "45"
-///           /scanner/width: must be at least 1, got 0      (also: at most, greater/less than)
-///           /robot/dh: expected exactly 6 items, got 5     (also: at least / at most N items)
-///           /robot/preset: expected one of "ur5e", "ur10e", got "ur3"
-///           /robot: "dh" requires "joint_limits_deg", which is missing   (dependencies)
-///           /name: must not be empty                       (minLength 1)
-///         A failed oneOf says the schema node's "x-oneOf-message" (an insitu extension keyword,
-///         ignored by other validators), or else "matches none / more than one of the allowed
-///         forms". Any other constraint gives valijson's own description.
+///
+/// valijson decides whether the document is valid and where it fails (its error contexts are
+/// JSON paths); the message is insitu's own, made from the schema keyword the failing value
+/// breaks, never from valijson's English descriptions. Of valijson's failing places the
+/// deepest is explained first (a failure also fails every enclosing value); within one place the
+/// keywords are judged in the order of the list below.
+/// @throws InputError(file, json_pointer, message). The pointer is RFC 6901 ("" for the
+///         document itself). Messages, by keyword:
+///           type:        /scanner/fov_deg: expected number, got string "45"
+///           enum:        /robot/preset: expected one of "ur5e", "ur10e", got "ur3"
+///           additionalProperties false (the unknown key's own path):
+///                        /robot/presett: unknown key "presett" (did you mean "preset"?)
+///                        /extra: unknown key "extra" (allowed: "name", "robot", ...)
+///           required:    /name: missing required key "name"   (the missing key's own path)
+///           oneOf:       the schema node's "x-oneOf-message" (an insitu extension keyword,
+///                        ignored by validators), else "matches none of the allowed forms" or
+///                        "matches more than one of the allowed forms"
+///           dependencies (arrays of keys):
+///                        /robot: "dh" requires "joint_limits_deg", which is missing
+///           minimum, exclusiveMinimum, maximum, exclusiveMaximum:
+///                        /scanner/width: must be at least 1, got 0   (greater than, at most,
+///                        less than)
+///           minLength:   /name: must not be empty  (or: must be at least N characters long)
+///           minItems, maxItems:
+///                        /robot/dh: expected exactly 6 items, got 5  (at least / at most N)
+///         The subschema of a value is found through properties, additionalProperties, items
+///         (a single schema) and $ref; a oneOf's alternatives are judged whole by valijson, so
+///         they are best kept to key sets ({"required": [...]}), as in insitu's schemas. A
+///         failure none of these keywords explains reads "does not match the schema" at
+///         valijson's deepest failing place; tests/schemas/json_schema_test.cpp checks that
+///         insitu's schema files use no other keyword.
 /// @throws std::logic_error if `schema_json` is not a valid schema (a bug, not bad input).
+///
+/// Each distinct `schema_json` text is parsed once per process, on first use, and kept until
+/// exit (the schemas are a fixed few: the embedded files and the executor protocol's
+/// definitions), so validating a protocol message does not parse its schema again. Safe to
+/// call from several threads at once: the cache is guarded by a mutex, a parsed schema is never
+/// changed afterwards, and each call has its own valijson::Validator.
 void validate_json(const nlohmann::json& document, std::string_view schema_json,
                    const std::string& file);
 
