@@ -3,30 +3,51 @@
 #include <algorithm>
 #include <cstdio>
 #include <set>
+#include <string_view>
+
+#include "stages/stage_names.h"
 
 namespace insitu {
 namespace {
 
+// The rows in the paper's order, with its seconds; the stages of each row are those of
+// stages/stage_names.h whose table1_row is the row's label, in that table's order.
 struct RowSpec {
-  const char* stage;
-  std::vector<std::string> names;
+  std::string_view stage;
   std::optional<double> paper_s;
 };
 
-const std::vector<RowSpec>& row_specs() {
-  static const std::vector<RowSpec> specs = {
-      {"scanning", {"scan"}, 25.0},
-      {"registration/integration", {"ingest", "register", "integrate"}, 62.0},
-      {"modeling NBV", {"nbv"}, 4.0},
-      {"target update", {"targets"}, 2.0},
-      {"exploration NBV", {"explore"}, 57.0},
-      {"map update", {"map_update"}, 50.0},
-      {"roadmap update", {"view_configs", "roadmap_update"}, 43.0},
-      {"path search", {"path_search"}, 2.0},
-      {"meshing", {"mesh"}, std::nullopt},
-      {"motion and recording", {"move", "record"}, std::nullopt},
-  };
-  return specs;
+constexpr RowSpec kRows[] = {
+    {"scanning", 25.0},
+    {"registration/integration", 62.0},
+    {"modeling NBV", 4.0},
+    {"target update", 2.0},
+    {"exploration NBV", 57.0},
+    {"map update", 50.0},
+    {"roadmap update", 43.0},
+    {"path search", 2.0},
+    {"meshing", std::nullopt},
+    {"motion and recording", std::nullopt},
+};
+
+// Every row a stage names is one of the rows above (a misspelt label would drop its stage into
+// "other").
+constexpr bool every_stage_row_listed() {
+  for (const StageInfo& stage : kStages) {
+    if (stage.table1_row.empty()) continue;
+    bool found = false;
+    for (const RowSpec& row : kRows) found = found || row.stage == stage.table1_row;
+    if (!found) return false;
+  }
+  return true;
+}
+static_assert(every_stage_row_listed(), "a stage of stages/stage_names.h names no row of Table 1");
+
+std::vector<std::string> stages_of_row(std::string_view row) {
+  std::vector<std::string> names;
+  for (const StageInfo& stage : kStages)
+    if (stage.table1_row == row) names.emplace_back(stage.name);
+  return names;
 }
 
 constexpr double kPaperCompleteIterationS = 255.0;
@@ -44,9 +65,11 @@ std::vector<Table1Row> table1(const RunReport& report) {
   };
   std::vector<Table1Row> rows;
   std::set<std::string> listed;
-  for (const RowSpec& spec : row_specs()) {
-    rows.push_back({spec.stage, spec.names, mean_ms(spec.names), spec.paper_s});
-    listed.insert(spec.names.begin(), spec.names.end());
+  for (const RowSpec& spec : kRows) {
+    std::vector<std::string> names = stages_of_row(spec.stage);
+    listed.insert(names.begin(), names.end());
+    const double mean = mean_ms(names);
+    rows.push_back({std::string(spec.stage), std::move(names), mean, spec.paper_s});
   }
   std::set<std::string> others, all;
   for (const ScanRecord& s : report.scans)

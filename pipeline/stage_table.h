@@ -4,8 +4,8 @@
 /// Gupta 2012, section 6) for one run: the mean time per iteration of each of its rows, beside
 /// the paper's figure.
 ///
-/// Rows and the stage_ms names (contract §4) summed into each; the paper's seconds quoted
-/// exactly:
+/// Rows and the stage_ms names (contract §4) summed into each, as stages/stage_names.h assigns
+/// them (kStages' table1_row); the paper's seconds quoted exactly:
 ///
 ///   row                        stage_ms names                 paper
 ///   scanning                   scan                           25 s
@@ -18,7 +18,7 @@
 ///   path search                path_search                     2 s
 ///   meshing                    mesh                           none (the paper does not mesh)
 ///   motion and recording       move, record                   none (not in Table 1)
-///   other                      any name not listed above      none (only when there is one)
+///   other                      refine, any name not above     none (only when there is one)
 ///   complete iteration         every stage                   255 s
 ///
 /// view_configs (IK of the candidate views and each configuration's status against the map)

@@ -1,8 +1,9 @@
 // Table 1 for a run: the rows' means against hand-computed ones, the paper's figures, and the
-// report.json and text forms.
+// report.json and text forms; the stage names of stages/stage_names.h against the contract's.
 
 #include "pipeline/stage_table.h"
 
+#include <algorithm>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -11,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "pipeline/report.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 namespace {
@@ -114,6 +116,37 @@ TEST(StageTableTest, TextTableIsAligned) {
       << text;
   EXPECT_NE(text.find("complete iteration             85.0 ms    255 s  all\n"), std::string::npos)
       << text;
+}
+
+// Contract section 4's names, written out here as the contract gives them.
+TEST(StageTableTest, StageNamesHoldTheContractsAndComputeIsAllButScanAndMove) {
+  for (const char* name : {"scan", "move", "register", "integrate", "map_update", "targets", "nbv",
+                           "view_configs", "roadmap_update", "explore", "path_search", "mesh"})
+    EXPECT_NE(find_stage(name), nullptr) << name;
+  EXPECT_FALSE(is_compute_stage("scan"));
+  EXPECT_FALSE(is_compute_stage("move"));
+  for (const char* name : {"record", "ingest", "register", "refine", "integrate", "map_update", "targets", "nbv",
+                           "view_configs", "roadmap_update", "explore", "path_search", "mesh", "foo"})
+    EXPECT_TRUE(is_compute_stage(name)) << name;
+  const RunReport report = three_scans();
+  EXPECT_DOUBLE_EQ(iteration_compute_ms(report.scans[0].stage_ms), 2 + 3 + 5 + 7 + 11 + 13);
+  EXPECT_DOUBLE_EQ(iteration_compute_ms(report.scans[2].stage_ms), 1 + 30 + 4 + 90 + 6);
+  // Each stage with a row is in exactly that row of Table 1; refine (no row) is under "other".
+  RunReport every_stage;
+  every_stage.scans.resize(1);
+  for (const StageInfo& stage : kStages) every_stage.scans[0].stage_ms[std::string(stage.name)] = 1;
+  const std::vector<Table1Row> rows = table1(every_stage);
+  for (const StageInfo& stage : kStages) {
+    int in_rows = 0;
+    std::string row;
+    for (const Table1Row& r : rows)
+      if (std::find(r.stage_names.begin(), r.stage_names.end(), stage.name) != r.stage_names.end()) {
+        ++in_rows;
+        row = r.stage;
+      }
+    EXPECT_EQ(in_rows, 1) << stage.name;
+    EXPECT_EQ(row, stage.table1_row.empty() ? std::string("other") : std::string(stage.table1_row)) << stage.name;
+  }
 }
 
 }  // namespace

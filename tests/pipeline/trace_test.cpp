@@ -22,6 +22,7 @@
 #include "pipeline/dag.h"
 #include "pipeline/scan_run.h"
 #include "pipeline/scheduler.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 namespace {
@@ -233,14 +234,18 @@ TEST(TraceTest, ShortMugScanGivesAWellFormedTraceMatchingTheReport) {
   ASSERT_EQ(ms.size(), 3u);
   for (int i = 0; i < 3; ++i) {
     SCOPED_TRACE(i);
-    EXPECT_TRUE(ms[i].count("move") && ms[i].count("scan"));
+    EXPECT_TRUE(ms[i].count(stage_name::kMove) && ms[i].count(stage_name::kScan));
     EXPECT_EQ(iteration_phase[i], to_string(report.scans[i].kind));
     EXPECT_EQ(ms[i].size(), report.scans[i].stage_ms.size());
     for (const auto& [name, value] : report.scans[i].stage_ms)
       EXPECT_NEAR(ms[i][name], value, 1e-6) << name;
   }
-  EXPECT_TRUE(ms[0].count("register") && ms[1].count("nbv") && ms[2].count("mesh"));
-  EXPECT_FALSE(ms[0].count("nbv"));  // the initial scan is not planned
+  EXPECT_TRUE(ms[0].count(stage_name::kRegister) && ms[1].count(stage_name::kNbv) &&
+              ms[2].count(stage_name::kMesh));
+  EXPECT_FALSE(ms[0].count(stage_name::kNbv));  // the initial scan is not planned
+  // Every stage the run had is one of stages/stage_names.h (report.json's stage_ms keys).
+  for (const auto& [iteration, stages] : ms)
+    for (const auto& [name, value] : stages) EXPECT_NE(find_stage(name), nullptr) << name;
   EXPECT_TRUE(phases.count("initial") && phases.count("planning") && phases.count("final"));
   fs::remove_all(out);
 }
