@@ -1,11 +1,12 @@
 #pragma once
 /// @file
 /// report.html: one self-contained page (inline CSS, JS, SVG and PNG data: URIs; opens offline)
-/// that shows a run -- a table of the scans, plots (target patches per scan as in the paper's
-/// Fig. 8, coverage per scan, stacked stage times per iteration), pictures rendered by
-/// pipeline/sim/render.h (the model after selected scans; the arm at selected views with the
-/// scanner's field of view, in the true scene, as in Figs. 6 and 7), and an interactive 3-D
+/// that shows a run -- a table of the scans, plots (pipeline/plots.h: target patches per scan as
+/// in the paper's Fig. 8, coverage per scan, stacked stage times per iteration), pictures
+/// (pipeline/report_pictures.h: the model after selected scans; the arm at selected views with
+/// the scanner's field of view, in the true scene, as in Figs. 6 and 7), and an interactive 3-D
 /// view (three.js, embedded at build time) of the final model and the map's occupied voxels.
+/// The page is web/report.html (embedded at build time) with its placeholders filled in.
 
 #include <filesystem>
 #include <string>
@@ -15,7 +16,6 @@
 #include "pipeline/report.h"
 #include "pipeline/sim/world.h"
 #include "schemas/point_set.h"
-#include "schemas/png_io.h"
 #include "schemas/robot_config.h"
 #include "schemas/scanner_config.h"
 #include "schemas/voxel_grid.h"
@@ -47,22 +47,6 @@ struct ReportHtmlInputs {
   int picture_height = 360;
   int max_arm_pictures = 12;  ///< views drawn with the arm: every one up to this, else evenly spaced
 };
-
-/// One rendered picture of the page.
-struct ReportPicture {
-  std::string caption;
-  Rgb8Image image;
-};
-
-/// The model pictures: the model after the first scan, a middle one and the last one (seen
-/// from beside the first view), and the final model from the opposite side. Points are
-/// coloured by the scan that first saw them.
-std::vector<ReportPicture> render_model_pictures(const ReportHtmlInputs& inputs);
-
-/// The arm at selected views (empty unless robot and scanner are given): the true scene, the
-/// arm's capsules (kernels/arm_geometry.h) at the reported joints, the scanner's field of view
-/// as a frustum out to the object, and the model as it was after that scan.
-std::vector<ReportPicture> render_arm_pictures(const ReportHtmlInputs& inputs);
 
 /// The whole page. @throws std::invalid_argument if report, model or map is null.
 std::string report_html(const ReportHtmlInputs& inputs);
