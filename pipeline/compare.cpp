@@ -1,19 +1,18 @@
 #include "pipeline/compare.h"
 
 #include <algorithm>
-#include <array>
-#include <cmath>
-#include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <set>
 #include <sstream>
 #include <tuple>
 
+#include "pipeline/html.h"
 #include "pipeline/planning.h"
+#include "pipeline/plots.h"
 #include "pipeline/sim/sim_executor.h"
+#include "pipeline/web_assets.h"
 #include "schemas/atomic_file.h"
 #include "schemas/error.h"
 #include "schemas/scene.h"
@@ -30,12 +29,6 @@ const nlohmann::json& field(const nlohmann::json& j, const char* key, const std:
   if (!j.is_object() || !j.contains(key))
     throw std::runtime_error("report.json: " + where + "/" + key + ": missing");
   return j.at(key);
-}
-
-std::string fixed(double v, int digits) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, "%.*f", digits, v);
-  return buffer;
 }
 
 /// "mean (min-max)", or the single value when min == max.
@@ -63,107 +56,9 @@ std::string scene_name_of(const fs::path& scene_file) {
   return scene_file.stem().string();
 }
 
-// ---- the plot: a 5x7 pixel font, lines, a legend --------------------------------------------
-
-/// Rows of a glyph, bit 4 the leftmost column.
-using Glyph = std::array<std::uint8_t, 7>;
-
-Glyph glyph_of(char c) {
-  static const char* const kDigits = "0123456789";
-  static const Glyph kDigitGlyphs[10] = {
-      {0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E}, {0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E},
-      {0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F}, {0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E},
-      {0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02}, {0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E},
-      {0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E}, {0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08},
-      {0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E}, {0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C}};
-  static const Glyph kLetters[26] = {
-      {0x00, 0x00, 0x0E, 0x01, 0x0F, 0x11, 0x0F}, {0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x1E},
-      {0x00, 0x00, 0x0E, 0x10, 0x10, 0x11, 0x0E}, {0x01, 0x01, 0x0D, 0x13, 0x11, 0x11, 0x0F},
-      {0x00, 0x00, 0x0E, 0x11, 0x1F, 0x10, 0x0E}, {0x06, 0x09, 0x08, 0x1C, 0x08, 0x08, 0x08},
-      {0x00, 0x0F, 0x11, 0x11, 0x0F, 0x01, 0x0E}, {0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x11},
-      {0x04, 0x00, 0x0C, 0x04, 0x04, 0x04, 0x0E}, {0x02, 0x00, 0x06, 0x02, 0x02, 0x12, 0x0C},
-      {0x10, 0x10, 0x12, 0x14, 0x18, 0x14, 0x12}, {0x0C, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E},
-      {0x00, 0x00, 0x1A, 0x15, 0x15, 0x11, 0x11}, {0x00, 0x00, 0x16, 0x19, 0x11, 0x11, 0x11},
-      {0x00, 0x00, 0x0E, 0x11, 0x11, 0x11, 0x0E}, {0x00, 0x00, 0x1E, 0x11, 0x1E, 0x10, 0x10},
-      {0x00, 0x00, 0x0D, 0x13, 0x0F, 0x01, 0x01}, {0x00, 0x00, 0x16, 0x19, 0x10, 0x10, 0x10},
-      {0x00, 0x00, 0x0E, 0x10, 0x0E, 0x01, 0x1E}, {0x08, 0x08, 0x1C, 0x08, 0x08, 0x09, 0x06},
-      {0x00, 0x00, 0x11, 0x11, 0x11, 0x13, 0x0D}, {0x00, 0x00, 0x11, 0x11, 0x11, 0x0A, 0x04},
-      {0x00, 0x00, 0x11, 0x11, 0x15, 0x15, 0x0A}, {0x00, 0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11},
-      {0x00, 0x00, 0x11, 0x11, 0x0F, 0x01, 0x0E}, {0x00, 0x00, 0x1F, 0x02, 0x04, 0x08, 0x1F}};
-  if (const char* d = std::strchr(kDigits, c); d && c) return kDigitGlyphs[d - kDigits];
-  if (c >= 'a' && c <= 'z') return kLetters[c - 'a'];
-  if (c >= 'A' && c <= 'Z') return kLetters[c - 'A'];
-  switch (c) {
-    case '-': return {0, 0, 0, 0x1F, 0, 0, 0};
-    case '_': return {0, 0, 0, 0, 0, 0, 0x1F};
-    case '.': return {0, 0, 0, 0, 0, 0x0C, 0x0C};
-    case ',': return {0, 0, 0, 0, 0x0C, 0x04, 0x08};
-    case ':': return {0, 0x0C, 0x0C, 0, 0x0C, 0x0C, 0};
-    case '%': return {0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03};
-    case '(': return {0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02};
-    case ')': return {0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08};
-    case '/': return {0, 0x01, 0x02, 0x04, 0x08, 0x10, 0};
-    default: return {0, 0, 0, 0, 0, 0, 0};
-  }
-}
-
-using Rgb = std::array<std::uint8_t, 3>;
-
-class Canvas {
- public:
-  explicit Canvas(Rgb8Image& image) : image_(image) {}
-  void pixel(int x, int y, const Rgb& c) {
-    if (x < 0 || y < 0 || x >= image_.width || y >= image_.height) return;
-    const std::size_t at = 3 * (static_cast<std::size_t>(y) * image_.width + x);
-    for (int k = 0; k < 3; ++k) image_.rgb[at + k] = c[k];
-  }
-  void rect(int x0, int y0, int x1, int y1, const Rgb& c) {
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) pixel(x, y, c);
-  }
-  /// A line `thickness` pixels wide (Bresenham, a square brush).
-  void line(int x0, int y0, int x1, int y1, const Rgb& c, int thickness) {
-    const int dx = std::abs(x1 - x0), dy = -std::abs(y1 - y0);
-    const int sx = x0 < x1 ? 1 : -1, sy = y0 < y1 ? 1 : -1;
-    int err = dx + dy;
-    const int lo = -(thickness - 1) / 2, hi = thickness / 2;
-    while (true) {
-      rect(x0 + lo, y0 + lo, x0 + hi, y0 + hi, c);
-      if (x0 == x1 && y0 == y1) break;
-      const int e2 = 2 * err;
-      if (e2 >= dy) {
-        err += dy;
-        x0 += sx;
-      }
-      if (e2 <= dx) {
-        err += dx;
-        y0 += sy;
-      }
-    }
-  }
-  /// Text with its top-left corner at (x, y), glyphs scaled by `scale`.
-  void text(int x, int y, const std::string& s, const Rgb& c, int scale = 2) {
-    for (char ch : s) {
-      const Glyph g = glyph_of(ch);
-      for (int r = 0; r < 7; ++r)
-        for (int col = 0; col < 5; ++col)
-          if (g[r] & (0x10 >> col))
-            rect(x + col * scale, y + r * scale, x + col * scale + scale - 1,
-                 y + r * scale + scale - 1, c);
-      x += 6 * scale;
-    }
-  }
-  static int text_width(const std::string& s, int scale = 2) {
-    return static_cast<int>(s.size()) * 6 * scale;
-  }
-
- private:
-  Rgb8Image& image_;
-};
-
-const Rgb kPalette[] = {{214, 39, 40},  {31, 119, 180}, {44, 160, 44},  {255, 127, 14},
-                        {148, 103, 189}, {140, 86, 75},  {227, 119, 194}, {23, 190, 207},
-                        {127, 127, 127}, {188, 189, 34}};
+// A planner's colour in the coverage plots (Tableau's ten), by its first appearance.
+constexpr const char* kPlannerColours[] = {"#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd",
+                                           "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22"};
 
 }  // namespace
 
@@ -279,33 +174,76 @@ std::string scans_to_text(const Spread& s, std::size_t runs) {
   return text;
 }
 
+constexpr const char* kIntro =
+    "Per scene and planner, over the seeds: mean (min-max). Scans are counted from 1 (the "
+    "initial scan included); scans to X% are over the runs that reached X% (with how many "
+    "did, where not all). Path length in joint space, radians. Compute: the median compute "
+    "per iteration of each run (wall time: varies from run to run).";
+
+std::string missing_text(std::size_t missing_runs) {
+  return std::to_string(missing_runs) + " run(s) missing (failed or not finished): not in the tables.";
+}
+
+// The columns of a scene's table; wall-time figures (compute) last.
+constexpr const char* kTableColumns[] = {
+    "planner", "runs", "scans to 80%", "scans to 90%", "scans to 95%", "final coverage", "scans",
+    "termination", "path length, rad", "compute per iteration, ms"};
+
+std::vector<std::string> table_cells(const GroupFigures& g) {
+  std::vector<std::string> cells{g.planner, std::to_string(g.runs)};
+  for (int l = 0; l < 3; ++l) cells.push_back(scans_to_text(g.scans_to[l], g.runs));
+  cells.insert(cells.end(), {spread_text(g.final_coverage, 3), spread_text(g.scans, 1),
+                             terminations_text(g.terminations), spread_text(g.path_length_rad, 1),
+                             spread_text(g.compute_median_ms, 0)});
+  return cells;
+}
+
 }  // namespace
 
 std::string compare_markdown(const std::vector<GroupFigures>& groups, std::size_t missing_runs) {
   std::ostringstream md;
-  md << "# insitu compare\n\n"
-     << "Per scene and planner, over the seeds: mean (min-max). Scans are counted from 1 (the "
-        "initial scan included); scans to X% are over the runs that reached X% (with how many "
-        "did, where not all). Path length in joint space, radians. Compute: the median compute "
-        "per iteration of each run (wall time: varies from run to run).\n";
-  if (missing_runs > 0)
-    md << "\n" << missing_runs << " run(s) missing (failed or not finished): not in the tables.\n";
+  md << "# insitu compare\n\n" << kIntro << "\n";
+  if (missing_runs > 0) md << "\n" << missing_text(missing_runs) << "\n";
+  auto row = [&](const std::vector<std::string>& cells) {
+    for (const std::string& cell : cells) md << "| " << cell << " ";
+    md << "|\n";
+  };
   std::string scene;
   for (const GroupFigures& g : groups) {
     if (g.scene != scene) {
       scene = g.scene;
-      md << "\n## " << scene << "\n\n"
-         << "| planner | runs | scans to 80% | scans to 90% | scans to 95% | final coverage | "
-            "scans | termination | path length, rad | compute per iteration, ms |\n"
-         << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+      md << "\n## " << scene << "\n\n";
+      row(std::vector<std::string>(std::begin(kTableColumns), std::end(kTableColumns)));
+      row(std::vector<std::string>(std::size(kTableColumns), "---"));
     }
-    md << "| " << g.planner << " | " << g.runs;
-    for (int l = 0; l < 3; ++l) md << " | " << scans_to_text(g.scans_to[l], g.runs);
-    md << " | " << spread_text(g.final_coverage, 3) << " | " << spread_text(g.scans, 1) << " | "
-       << terminations_text(g.terminations) << " | " << spread_text(g.path_length_rad, 1) << " | "
-       << spread_text(g.compute_median_ms, 0) << " |\n";
+    row(table_cells(g));
   }
   return md.str();
+}
+
+std::string compare_html(const std::vector<GroupFigures>& groups, std::size_t missing_runs) {
+  std::ostringstream body;
+  std::string scene;
+  for (std::size_t i = 0; i < groups.size(); ++i) {
+    const GroupFigures& g = groups[i];
+    if (g.scene != scene) {
+      scene = g.scene;
+      body << "<h2 id=\"scene-" << html_escape(scene) << "\">" << html_escape(scene)
+           << "</h2>\n<table><thead><tr>";
+      for (const char* column : kTableColumns) body << "<th>" << html_escape(column) << "</th>";
+      body << "</tr></thead><tbody>\n";
+    }
+    body << "<tr>";
+    for (const std::string& cell : table_cells(g)) body << "<td>" << html_escape(cell) << "</td>";
+    body << "</tr>\n";
+    if (i + 1 == groups.size() || groups[i + 1].scene != scene)
+      body << "</tbody></table>\n<div class=\"plots\">\n" << coverage_plot_svg(groups, scene) << "</div>\n";
+  }
+  return fill_template(compare_page_template(),
+                       {{"intro", html_escape(kIntro)},
+                        {"missing", missing_runs > 0 ? "<p class=\"missing\">" + html_escape(missing_text(missing_runs)) + "</p>\n"
+                                                     : std::string()},
+                        {"scenes", body.str()}});
 }
 
 std::string compare_csv(const std::vector<GroupFigures>& groups) {
@@ -350,58 +288,27 @@ std::string runs_csv(const std::vector<RunFigures>& runs) {
   return csv.str();
 }
 
-Rgb8Image coverage_plot(const std::vector<const GroupFigures*>& groups, const std::string& title,
-                        int width, int height) {
-  Rgb8Image image(width, height);
-  std::fill(image.rgb.begin(), image.rgb.end(), std::uint8_t{255});  // a white page
-  Canvas canvas(image);
-  const Rgb black{0, 0, 0}, grey{215, 215, 215}, dark{90, 90, 90};
-  int legend_width = 0;
-  for (const GroupFigures* g : groups)
-    legend_width = std::max(legend_width, Canvas::text_width(g->planner));
-  const int left = 70, right = width - legend_width - 60, top = 76, bottom = height - 60;
-  std::size_t longest = 1;
-  for (const GroupFigures* g : groups) longest = std::max(longest, g->mean_coverage.size());
-  const int max_scan = static_cast<int>(longest);
-  auto x_of = [&](double scan) {
-    return left + static_cast<int>(std::lround((scan - 1.0) / std::max(1, max_scan - 1) *
-                                               (right - left)));
-  };
-  auto y_of = [&](double coverage) {
-    return bottom - static_cast<int>(std::lround(coverage * (bottom - top)));
-  };
-  // Grid and axes.
-  for (int t = 0; t <= 10; ++t) {
-    const int y = y_of(t / 10.0);
-    canvas.line(left, y, right, y, grey, 1);
-    if (t % 2 == 0) canvas.text(left - 48, y - 7, fixed(t / 10.0, 1), dark);
+std::string coverage_plot_svg(const std::vector<GroupFigures>& all_groups, const std::string& scene) {
+  std::vector<std::string> planners;  // in order of first appearance: their colours
+  for (const GroupFigures& g : all_groups)
+    if (std::find(planners.begin(), planners.end(), g.planner) == planners.end()) planners.push_back(g.planner);
+  std::vector<PlotSeries> series;
+  std::size_t longest = 1, longest_name = 0;
+  for (const GroupFigures& g : all_groups) {
+    if (g.scene != scene) continue;
+    const std::size_t k = static_cast<std::size_t>(std::find(planners.begin(), planners.end(), g.planner) - planners.begin());
+    PlotSeries line{g.planner, kPlannerColours[k % std::size(kPlannerColours)], {}};
+    for (std::size_t n = 0; n < g.mean_coverage.size(); ++n)
+      line.xy.emplace_back(static_cast<double>(n + 1), g.mean_coverage[n]);
+    longest = std::max(longest, g.mean_coverage.size());
+    longest_name = std::max(longest_name, g.planner.size());
+    series.push_back(std::move(line));
   }
-  const int step = max_scan <= 12 ? 1 : max_scan <= 30 ? 5 : 10;
-  for (int s = 1; s <= max_scan; ++s) {
-    if (s != 1 && s % step != 0) continue;
-    const int x = x_of(s);
-    canvas.line(x, top, x, bottom, grey, 1);
-    canvas.text(x - Canvas::text_width(std::to_string(s)) / 2, bottom + 8, std::to_string(s), dark);
-  }
-  canvas.line(left, bottom, right, bottom, black, 1);
-  canvas.line(left, top, left, bottom, black, 1);
-  // The title on the first line, the axis name on the second, above the axis.
-  canvas.text(left, 14, title, black);
-  canvas.text((left + right) / 2 - Canvas::text_width("scans") / 2, bottom + 34, "scans", black);
-  canvas.text(8, top - 28, "coverage", black);
-  // The lines and the legend.
-  for (std::size_t k = 0; k < groups.size(); ++k) {
-    const Rgb& c = kPalette[k % std::size(kPalette)];
-    const std::vector<double>& m = groups[k]->mean_coverage;
-    for (std::size_t n = 1; n < m.size(); ++n)
-      canvas.line(x_of(static_cast<double>(n)), y_of(m[n - 1]), x_of(static_cast<double>(n + 1)),
-                  y_of(m[n]), c, 2);
-    if (m.size() == 1) canvas.rect(x_of(1) - 2, y_of(m[0]) - 2, x_of(1) + 2, y_of(m[0]) + 2, c);
-    const int ly = top + 10 + static_cast<int>(k) * 24;
-    canvas.line(right + 15, ly + 7, right + 40, ly + 7, c, 3);
-    canvas.text(right + 48, ly, groups[k]->planner, black);
-  }
-  return image;
+  // The legend's text is 11 px: about 7 px a character, after a 14 px swatch.
+  const double legend_px = std::max(120.0, 24.0 + 7.0 * static_cast<double>(longest_name));
+  return line_plot_svg({"coverage-" + scene, scene + ": coverage per scan, mean over seeds", "scan", "coverage",
+                        count_axis(1, static_cast<double>(longest)), nice_axis(0, 1), legend_px},
+                       series);
 }
 
 std::vector<CompareRun> compare_runs(const CompareOptions& options) {
@@ -526,16 +433,12 @@ int run_compare(const CompareOptions& options) {
   write_file_atomically(options.out_dir / "compare.md", compare_markdown(groups, missing));
   write_file_atomically(options.out_dir / "compare.csv", compare_csv(groups));
   write_file_atomically(options.out_dir / "runs.csv", runs_csv(ordered));
-  std::size_t i = 0;
-  while (i < groups.size()) {
-    std::vector<const GroupFigures*> scene_groups;
-    std::size_t j = i;
-    for (; j < groups.size() && groups[j].scene == groups[i].scene; ++j)
-      scene_groups.push_back(&groups[j]);
-    write_png_rgb8(options.out_dir / ("coverage-" + groups[i].scene + ".png"),
-                   coverage_plot(scene_groups, groups[i].scene + ": coverage per scan, mean over seeds"));
-    i = j;
-  }
+  write_file_atomically(options.out_dir / "compare.html", compare_html(groups, missing));
+  std::set<std::string> scenes;
+  for (const GroupFigures& g : groups)
+    if (scenes.insert(g.scene).second)
+      write_file_atomically(options.out_dir / ("coverage-" + g.scene + ".svg"),
+                            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n" + coverage_plot_svg(groups, g.scene));
   if (!options.quiet)
     std::cerr << "insitu compare: " << figures.size() << " run(s) in "
               << (options.out_dir / "compare.md").string() << "\n";

@@ -1,8 +1,9 @@
 #pragma once
 /// @file
 /// `insitu compare`: every scene x planner x seed as its own `insitu scan` process, then the
-/// tables (DIR/compare.md, DIR/compare.csv, DIR/runs.csv) and a coverage-per-scan plot per
-/// scene (DIR/coverage-<scene>.png).
+/// tables (DIR/compare.md, DIR/compare.csv, DIR/runs.csv), a coverage-per-scan plot per scene
+/// (DIR/coverage-<scene>.svg, pipeline/plots.h), and DIR/compare.html: the tables and the
+/// plots on one self-contained page.
 ///
 /// Run r of scene file F, planner P and seed S writes DIR/runs/<stem of F>-<P>-<S>/ (report.json
 /// and the rest of a scan's outputs, and scan.log with its stderr). A run whose report.json is
@@ -24,8 +25,6 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
-
-#include "schemas/png_io.h"
 
 namespace insitu {
 
@@ -96,10 +95,14 @@ std::string compare_csv(const std::vector<GroupFigures>& groups);
 /// runs.csv: a row per run; wall-time columns last.
 std::string runs_csv(const std::vector<RunFigures>& runs);
 
-/// The coverage-per-scan plot of one scene's groups (mean_coverage, a line per planner, with a
-/// legend), width x height RGB.
-Rgb8Image coverage_plot(const std::vector<const GroupFigures*>& groups, const std::string& title,
-                        int width = 800, int height = 500);
+/// compare.html: compare.md's tables and each scene's coverage_plot_svg() on one page.
+std::string compare_html(const std::vector<GroupFigures>& groups, std::size_t missing_runs);
+
+/// The coverage-per-scan plot of one scene's groups: mean_coverage against the scan count (from
+/// 1), a line per planner (data-series: its name) with a legend, as an SVG element of id
+/// "coverage-<scene>". A planner has the same colour in every scene's plot of `all_groups`
+/// (by its first appearance there).
+std::string coverage_plot_svg(const std::vector<GroupFigures>& all_groups, const std::string& scene);
 
 /// The run folders and scan commands of a comparison, in run order (seed, then scene, then
 /// planner, so that a partial comparison has every scene and planner at seed 1 first).

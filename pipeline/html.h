@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Text helpers of the HTML pages insitu writes (report.html): escaping, base64
+/// Text helpers of the HTML pages insitu writes (report.html, compare.html): escaping, base64
 /// for data: URIs, fixed-point numbers, and the pages' templates (web/*.html, embedded into the
 /// binary by pipeline/web_assets.h) filled by named placeholders.
 

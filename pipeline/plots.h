@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// SVG charts for insitu's HTML pages (report.html): line plots and stacked bar
+/// SVG charts for insitu's HTML pages (report.html, compare.html): line plots and stacked bar
 /// plots on a fixed frame (640 x 280 px plus an optional legend column on the right), each one
 /// self-contained `<svg class="plot">` element with its own <style>, so it reads the same inline
 /// in a page and as a file of its own.

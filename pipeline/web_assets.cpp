@@ -18,6 +18,7 @@
 [[maybe_unused]] static constexpr char kEmbeddedFileDigests[] = INSITU_WEB_ASSET_DIGESTS;
 
 INSITU_INCBIN(insitu_report_page, INSITU_REPORT_PAGE);
+INSITU_INCBIN(insitu_compare_page, INSITU_COMPARE_PAGE);
 INSITU_INCBIN(insitu_plot_css, INSITU_PLOT_CSS);
 INSITU_INCBIN(insitu_three_module_js, INSITU_THREE_MODULE_JS);
 INSITU_INCBIN(insitu_three_orbit_controls_js, INSITU_THREE_ORBIT_CONTROLS_JS);
@@ -25,6 +26,8 @@ INSITU_INCBIN(insitu_three_orbit_controls_js, INSITU_THREE_ORBIT_CONTROLS_JS);
 extern "C" {
 extern const char insitu_report_page_begin[];
 extern const char insitu_report_page_end[];
+extern const char insitu_compare_page_begin[];
+extern const char insitu_compare_page_end[];
 extern const char insitu_plot_css_begin[];
 extern const char insitu_plot_css_end[];
 extern const char insitu_three_module_js_begin[];
@@ -43,6 +46,7 @@ std::string_view blob(const char* begin, const char* end) {
 }  // namespace
 
 std::string_view report_page_template() { return blob(insitu_report_page_begin, insitu_report_page_end); }
+std::string_view compare_page_template() { return blob(insitu_compare_page_begin, insitu_compare_page_end); }
 std::string_view plot_css() { return blob(insitu_plot_css_begin, insitu_plot_css_end); }
 std::string_view three_module_js() { return blob(insitu_three_module_js_begin, insitu_three_module_js_end); }
 std::string_view three_orbit_controls_js() {

@@ -1,10 +1,12 @@
-// `insitu compare`: the tables' arithmetic from hand-made reports, --list, --merge, and the
-// same tables from the same comparison run twice (wall times aside).
+// `insitu compare`: the tables' arithmetic from hand-made reports, --list, --merge (with the
+// page's coverage plots: a line per planner and a dot per scan with its mean coverage), and the
+// same tables and plots from the same comparison run twice (wall times aside).
 
 #include "pipeline/compare.h"
 
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -42,6 +44,32 @@ std::string read_file(const fs::path& p) {
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
+}
+
+/// The <svg id="ID">...</svg> element in `page`; empty if there is none.
+std::string svg_element(const std::string& page, const std::string& id) {
+  const std::size_t begin = page.find("<svg id=\"" + id + "\"");
+  if (begin == std::string::npos) return "";
+  const std::size_t end = page.find("</svg>", begin);
+  return end == std::string::npos ? "" : page.substr(begin, end + 6 - begin);
+}
+
+/// The data-series names of the polylines of `svg`, in order.
+std::vector<std::string> series_names(const std::string& svg) {
+  std::vector<std::string> names;
+  const std::regex polyline("<polyline class=\"series\" data-series=\"([^\"]*)\"");
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), polyline); it != std::sregex_iterator(); ++it)
+    names.push_back((*it)[1]);
+  return names;
+}
+
+/// The tooltips of the dots of `svg` that belong to `series` ("<series>, scan N: value"), in order.
+std::vector<std::string> dot_values(const std::string& svg, const std::string& series) {
+  std::vector<std::string> values;
+  const std::regex dot("<circle class=\"mark\"[^>]*><title>" + series + ", scan [0-9]+: ([0-9.]+)</title>");
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), dot); it != std::sregex_iterator(); ++it)
+    values.push_back((*it)[1]);
+  return values;
 }
 
 TEST(Compare, ScansToCoverageFromAReport) {
@@ -201,10 +229,23 @@ TEST_F(CompareCli, MergeBuildsTheTablesFromRunFolders) {
   EXPECT_LT(md.find("| torabi |"), md.find("| random |"));
   const std::string runs = read_file(out / "runs.csv");
   EXPECT_NE(runs.find("mug,torabi,2,4,max_scans,2,3,,0.9400,5.000,120.0,12.5"), std::string::npos) << runs;
-  const std::string png = read_file(out / "coverage-mug.png");
-  ASSERT_GT(png.size(), 8u);
-  EXPECT_EQ(png.substr(1, 3), "PNG");
   EXPECT_TRUE(fs::exists(out / "compare.csv"));
+  // The page: compare.md's table and the scene's coverage plot, a line per planner; the dots
+  // hold the mean over the seeds after each scan (a run that ended counts with its last value).
+  const std::string html = read_file(out / "compare.html");
+  EXPECT_NE(html.find("<td>torabi</td><td>2</td><td>2.0</td><td>3.0</td><td>4.0, 1/2 runs</td>"), std::string::npos)
+      << html.substr(0, 3000);
+  const std::string svg = svg_element(html, "coverage-mug");
+  ASSERT_FALSE(svg.empty()) << html.substr(0, 3000);
+  EXPECT_EQ(series_names(svg), (std::vector<std::string>{"torabi", "random"}));
+  EXPECT_EQ(dot_values(svg, "torabi"), (std::vector<std::string>{"0.50", "0.83", "0.93", "0.95"}));
+  EXPECT_EQ(dot_values(svg, "random"), (std::vector<std::string>{"0.50", "0.60"}));
+  EXPECT_NE(svg.find(">mug: coverage per scan, mean over seeds</text>"), std::string::npos) << svg;
+  // The same plot as a file of its own, for documents that link it.
+  const std::string file = read_file(out / "coverage-mug.svg");
+  EXPECT_EQ(file.rfind("<?xml", 0), 0u);
+  EXPECT_NE(file.find(svg), std::string::npos);
+  EXPECT_FALSE(fs::exists(out / "coverage-mug.png"));
 }
 
 // Everything but the last `columns` columns (the wall-time ones) of each table row or CSV line.
@@ -224,7 +265,7 @@ std::string without_last_columns(const std::string& text, char separator, int co
 
 TEST_F(CompareCli, SameComparisonTwiceGivesTheSameTables) {
   const std::string mug = (fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json").string();
-  std::string md[2], csv[2], runs[2];
+  std::string md[2], csv[2], runs[2], svg[2];
   for (int k = 0; k < 2; ++k) {
     const fs::path out = dir_ / ("c" + std::to_string(k));
     const auto result = testing::run_insitu("compare " + mug +
@@ -235,8 +276,13 @@ TEST_F(CompareCli, SameComparisonTwiceGivesTheSameTables) {
     csv[k] = without_last_columns(read_file(out / "compare.csv"), ',', 3);
     runs[k] = without_last_columns(read_file(out / "runs.csv"), ',', 2);
     EXPECT_TRUE(fs::exists(out / "runs/mug-occlusion-aware-1/report.json"));
-    EXPECT_TRUE(fs::exists(out / "coverage-mug.png"));
+    svg[k] = read_file(out / "coverage-mug.svg");
+    EXPECT_EQ(series_names(svg_element(read_file(out / "compare.html"), "coverage-mug")),
+              (std::vector<std::string>{"torabi", "occlusion-aware"}));
+    for (const char* planner : {"torabi", "occlusion-aware"})
+      EXPECT_EQ(dot_values(svg[k], planner).size(), 3u) << planner;  // --max-scans 3
   }
+  EXPECT_EQ(svg[0], svg[1]);
   EXPECT_EQ(md[0], md[1]);
   EXPECT_EQ(csv[0], csv[1]);
   EXPECT_EQ(runs[0], runs[1]);
