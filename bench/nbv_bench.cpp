@@ -36,6 +36,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "kernels/view_selection.h"
 #include "kernels/view_votes.h"
 #include "tests/support/view_votes_reference.h"
 #include "pipeline/perception.h"

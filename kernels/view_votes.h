@@ -2,13 +2,13 @@
 /// @file
 /// The modeling next-best-view votes of the paper (Torabi & Gupta 2012, section 3.5,
 /// Algorithm 2): every target patch adds one vote to every viewpoint of the viewpoint space V
-/// (schemas/view_tensor.h) that sees it, and the viewpoints are then ranked by their votes.
+/// (schemas/view_tensor.h) that sees it; the viewpoints are then ranked by their votes
+/// (kernels/view_selection.h).
 
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
-#include <vector>
 
 #include <Eigen/Core>
 
@@ -64,7 +64,8 @@ struct ViewVoteStats {
 /// pattern table, per-task candidate lists, segment columns and difference rows) and reuses it
 /// from call to call; one ViewVoter must not run two vote() calls at once.
 ///
-/// How (kernels/view_votes.cpp), per (sphere, ip) row of 32 positions:
+/// How (kernels/view_votes.cpp, with the pieces of kernels/view_pattern_table.h,
+/// view_occluders.h and view_walks.h), per (sphere, ip) row of 32 positions:
 ///  - cap: per target, a bound on the row's circle skips rows no position of which can be in
 ///    its cap; then the cap and range test of each position (vectorised);
 ///  - visibility, per position and candidate target: the map's occluders are summarised once
@@ -141,30 +142,5 @@ class ViewVoter {
   bool vector_walk_ = true;
   std::unique_ptr<detail::ViewVoterScratch> scratch_;
 };
-
-/// The paper's ranking of the viewpoints (section 3.5: "the viewpoints are sorted based on the
-/// number of visible target points").
-struct ViewSelectConfig {
-  /// A viewpoint qualifies if its votes exceed min_fraction * target_count (the paper's 15%).
-  double min_fraction = 0.15;
-  /// At most this many viewpoints are returned.
-  std::size_t max_count = 256;
-};
-
-/// The qualifying viewpoints of `tensor` (over `space`), sorted by votes descending, ties by
-/// flat index ascending (deterministic), at most config.max_count of them; empty if none
-/// qualifies. Precondition: tensor.sphere_count() == space.sphere_count().
-/// Work: one parallel pass over the tensor gathers the qualifying counters in flat-index order,
-/// then a counting sort by votes (votes are small integers) places the kept ones, so the cost
-/// is linear in the tensor and in what qualifies; the result does not depend on
-/// parallelism.threads.
-std::vector<Viewpoint> select_viewpoints(const ViewTensor& tensor, const ViewSpace& space,
-                                         std::size_t target_count, const ViewSelectConfig& config,
-                                         Parallelism parallelism = {});
-
-/// The viewpoint with the most votes (the smallest flat index among equals), whatever its
-/// count (0 for an all-zero tensor). Precondition: as select_viewpoints(), tensor not empty.
-Viewpoint best_viewpoint(const ViewTensor& tensor, const ViewSpace& space,
-                         Parallelism parallelism = {});
 
 }  // namespace insitu

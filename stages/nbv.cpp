@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "kernels/view_selection.h"
 #include "schemas/target_set.h"
 #include "schemas/voxel_grid.h"
 

@@ -23,7 +23,7 @@
 namespace insitu {
 
 /// The modeling NBV's ranking, best first: for the paper's planner the viewpoints that see more
-/// than the configured share of the targets (kernels/view_votes.h select_viewpoints); for the
+/// than the configured share of the targets (kernels/view_selection.h select_viewpoints); for the
 /// others of stages/view_planner.h their own ranking.
 struct ViewCandidates {
   std::vector<Viewpoint> views;

@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include "kernels/view_selection.h"
 #include "kernels/view_votes.h"
 #include "schemas/target_set.h"
 #include "schemas/view_tensor.h"
