@@ -1,9 +1,10 @@
 #pragma once
 /// @file
 /// Range discontinuities of a range image and what they give (Torabi & Gupta 2012, section 3.4
-/// and Algorithm 1): occlusion lines from p_near to p_far, target points sampled along them
-/// within d_res of the seen surface, and the test of whether a point of the world was observed
-/// by a scan (which retires targets).
+/// and Algorithm 1): occlusion lines from p_near to p_far, and target points sampled along them
+/// within d_res of the seen surface. The test of whether a scan observed a point (which retires
+/// targets) is in kernels/scan_visibility.h, the normals of the occlusion surfaces in
+/// kernels/occlusion_normals.h.
 ///
 /// Count-first kernels: count_*() fills the offsets the matching extract/sample kernel writes
 /// at, so the caller allocates exactly once. None of them allocates (beyond std::execution's
@@ -11,54 +12,16 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <vector>
 
 #include <Eigen/Core>
 
 #include "kernels/parallel.h"
+#include "kernels/pixel_rays.h"
 #include "schemas/pose.h"
 #include "schemas/range_image.h"
 #include "schemas/scanner_config.h"
 
 namespace insitu {
-
-/// The contract §5 pixel rays as a separable table (per column sin/cos alpha, per row sin/cos
-/// beta), with one virtual pixel beyond each image edge (rows -1 and height, columns -1 and
-/// width: the formula extended), and its inverse, the projection of a direction to continuous
-/// pixel coordinates. Not a kernel: reset() allocates.
-class PixelRayTable {
- public:
-  PixelRayTable() = default;
-  PixelRayTable(int width, int height, double fov_rad) { reset(width, height, fov_rad); }
-  /// Recomputes the table (reusing its memory). Precondition: width, height > 0, 0 < fov < pi.
-  void reset(int width, int height, double fov_rad);
-
-  int width() const { return width_; }
-  int height() const { return height_; }
-  double fov_rad() const { return fov_rad_; }
-  /// The largest angle between the rays of two 4-neighbours: fov / min(width, height)
-  /// (vertical neighbours are exactly fov / height apart, horizontal ones at most fov / width).
-  double neighbour_angle_rad() const { return fov_rad_ / (width_ < height_ ? width_ : height_); }
-
-  /// Unit ray of pixel (row, col) in the scanner frame S; row in [-1, height], col in [-1, width].
-  Eigen::Vector3f ray_S(int row, int col) const {
-    const auto r = static_cast<std::size_t>(row + 1);
-    const auto c = static_cast<std::size_t>(col + 1);
-    return {sin_alpha_[c] * cos_beta_[r], sin_beta_[r], cos_alpha_[c] * cos_beta_[r]};
-  }
-
-  /// Continuous pixel coordinates of the ray through p_S (scanner frame, any distance): pixel
-  /// (row, col)'s centre is at (row, col) exactly. Returns false if p_S.z() <= 0 (behind the
-  /// scanner or at 90 degrees; never inside the field of view).
-  bool project(const Eigen::Vector3f& p_S, float* row_f, float* col_f) const;
-
- private:
-  int width_ = 0;
-  int height_ = 0;
-  double fov_rad_ = 0.0;
-  std::vector<float> sin_alpha_, cos_alpha_;  // width + 2: columns -1 .. width
-  std::vector<float> sin_beta_, cos_beta_;    // height + 2: rows -1 .. height
-};
 
 /// When two 4-neighbouring pixels are not on one continuous surface.
 ///
@@ -169,91 +132,5 @@ std::size_t count_line_samples(std::size_t n, const OcclusionLine* lines,
 void sample_lines(std::size_t n, const OcclusionLine* lines, const LineSampling& sampling,
                   const std::uint32_t* offsets, Parallelism parallelism, float* xyz_W,
                   std::uint8_t* at_far_end, std::uint32_t* line_index);
-
-/// One sampled end of an occlusion line, as occlusion_surface_normals() reads it: the samples
-/// anchor_W + (k * spacing_m) * direction_W, k = 1 .. samples, are exactly (bit for bit) those of
-/// sample_lines() for that end.
-struct OcclusionEnd {
-  Eigen::Vector3f anchor_W;     ///< p_near (near end) or p_far (far end of a range jump)
-  Eigen::Vector3f direction_W;  ///< the line's direction (near end) or its opposite (far end)
-  std::uint32_t samples;        ///< K of LineSampling
-  std::int32_t col;             ///< the line's near pixel column
-  float depth_lo_m, depth_hi_m;  ///< the samples' distances to the scan's origin lie in here
-  /// For the closed-form moments of a run of samples a + k w (world frame, double; a = anchor,
-  /// w = spacing * direction): the moments (1, x, y, z, xx, xy, xz, yy, yz, zz) of the run
-  /// k = lo .. hi are sum_j c_j moment[j] with c = (count, sum k, sum k^2), i.e.
-  /// moment[0] = (1, a, upper(a a^T)), moment[1] = (0, w, upper(a w^T + w a^T)),
-  /// moment[2] = (0, 0, upper(w w^T)).
-  double moment[3][10];
-};
-
-/// Indexes the sampled ends of n lines by their near pixel for occlusion_surface_normals():
-/// writes the ends with at least one sample into `ends` (capacity 2 n) sorted by near pixel
-/// p = row * width + col (ties in line order, a near end before its far end), and
-/// pixel_offsets (width * height + 1 entries, exclusive prefix sums: the ends of pixel p are
-/// ends[pixel_offsets[p] .. pixel_offsets[p + 1])). If region_W is given (world box, metres),
-/// ends whose samples' bounding box lies farther than margin_m from it are left out: they
-/// cannot be within margin_m of a query inside the region. origin_W: the scan's origin
-/// (X_WS.translation()), for the ends' depth intervals. Returns the number of ends. Serial
-/// counting sort. Precondition: every near pixel lies inside the image (as
-/// extract_occlusion_lines() makes).
-std::size_t index_occlusion_ends(std::size_t n, const OcclusionLine* lines,
-                                 const LineSampling& sampling, const Eigen::Vector3f& origin_W,
-                                 int width, int height, const Aabb* region_W, float margin_m,
-                                 std::uint32_t* pixel_offsets, OcclusionEnd* ends);
-
-/// PCA normals of the occlusion surface of one scan at m query points (query_xyz: 3 x m, world
-/// frame): for query q, the covariance of the occlusion-surface points within radius_m
-/// (inclusive) of q -- the samples that sample_lines() gives for these lines and this spacing --
-/// and its eigenvector of the smallest eigenvalue, unit, of either sign (the caller orients it).
-/// Writes normals_xyz (3 x m; zero where fewer than max(min_neighbours, 3) points) and
-/// neighbours (m counts).
-///
-/// The neighbours are found through the image, without a tree: every sample of a line projects
-/// between the centres of its two (4-neighbour) pixels, so a sample within radius_m of q, at an
-/// angle of at most asin(radius_m / |q - origin|) from q's ray, belongs to a line whose near
-/// pixel lies in a window around q's pixel that this angle bounds (rows at fov / height per row,
-/// columns at (cos(fov / 2) - angle) fov / width per column, plus two pixels), each row of which
-/// is one range of `ends` (index_occlusion_ends()). Ends are first tested on their depth
-/// interval, then on the distance of their line. The ball meets each end's line in an interval,
-/// whose run of samples is computed analytically and added in closed form (sums of 1, k, k^2),
-/// so the cost does not grow with the sampling density. The neighbour sets equal the
-/// reference's except for samples within float rounding (~1e-7 relative) of the sphere.
-/// ends and pixel_offsets: from index_occlusion_ends() for the same spacing_m (with a region,
-/// the queries must lie inside it and margin_m must be >= radius_m). X_WS: the scan's pose (the
-/// lines are in the world frame). Runs in parallel over the queries (one task per thread, each
-/// taking every threads-th query); each output depends on its query only.
-void occlusion_surface_normals(const OcclusionEnd* ends, const std::uint32_t* pixel_offsets,
-                               const PixelRayTable& rays, const Pose& X_WS, float spacing_m,
-                               std::size_t m, const float* query_xyz, float radius_m,
-                               int min_neighbours, Parallelism parallelism, float* normals_xyz,
-                               std::uint32_t* neighbours);
-
-/// The plain reference of occlusion_surface_normals(): brute force over the k samples
-/// samples_xyz (3 x k, from sample_lines()), serial, each tested and added one by one. Same
-/// neighbour counts (but for samples on the sphere to within rounding); normals equal up to sign
-/// and rounding.
-void occlusion_surface_normals_reference(std::size_t k, const float* samples_xyz, std::size_t m,
-                                         const float* query_xyz, float radius_m,
-                                         int min_neighbours, float* normals_xyz,
-                                         std::uint32_t* neighbours);
-
-/// Whether a scan observed each of n points (xyz_W: 3 x n, world frame): writes observed[i] = 1
-/// if the scan's rays establish what is at point i, 0 otherwise. With t the point's distance to
-/// the scanner origin X_WS.translation() and (row_f, col_f) its projection (PixelRayTable::
-/// project), the point is observed iff
-///  - the 3 x 3 pixels around the nearest pixel lie inside the image, and
-///  - they are all returns without a range jump between any two 4-neighbours among them (`rule`),
-///    and t <= (their range interpolated bilinearly at (row_f, col_f)) + tolerance_m: the point
-///    is on the seen surface or in the free space in front of it; or
-///  - they are all beyond range and t <= max_range_m: the point is in free space.
-/// A point behind the seen surface (occluded), beside a no-return, or whose neighbourhood holds a
-/// discontinuity of this scan (it lies on one of this scan's occlusion surfaces, where the
-/// scan cannot tell) is not observed. Runs in parallel over the points; deterministic.
-/// Precondition: image.range_m has rays.width() * rays.height() entries.
-void observed_by_scan(std::size_t n, const float* xyz_W, const RangeImage& image,
-                      const PixelRayTable& rays, const Pose& X_WS, const DiscontinuityRule& rule,
-                      float tolerance_m, float max_range_m, Parallelism parallelism,
-                      std::uint8_t* observed);
 
 }  // namespace insitu

@@ -8,7 +8,7 @@
 #include <Eigen/Core>
 
 #include "kernels/parallel.h"
-#include "kernels/range_discontinuity.h"  // PixelRayTable
+#include "kernels/pixel_rays.h"
 #include "schemas/pose.h"
 #include "schemas/range_image.h"
 

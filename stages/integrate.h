@@ -12,7 +12,7 @@
 #include <Eigen/Core>
 
 #include "kernels/parallel.h"
-#include "kernels/range_discontinuity.h"
+#include "kernels/pixel_rays.h"
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
 #include "schemas/scan.h"

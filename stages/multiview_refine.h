@@ -40,7 +40,7 @@
 
 #include "kernels/kdtree.h"
 #include "kernels/parallel.h"
-#include "kernels/range_discontinuity.h"
+#include "kernels/pixel_rays.h"
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
 #include "schemas/pose_sigma.h"

@@ -12,8 +12,10 @@
 #include <Eigen/Core>
 
 #include "kernels/kdtree.h"
+#include "kernels/occlusion_normals.h"
 #include "kernels/parallel.h"
 #include "kernels/range_discontinuity.h"
+#include "kernels/scan_visibility.h"
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
 #include "schemas/range_image.h"
@@ -117,7 +119,7 @@ struct TargetStats {
 ///     - kNear, by default (NearNormalSource::kOcclusionSurface): over the scan's
 ///       occlusion-surface points (occlusion_points(): every line sampled every spacing_m up to
 ///       d_res_m + pca_radius_m from each end), found through the range image rather than a
-///       tree (kernels/range_discontinuity.h occlusion_surface_normals(): exact neighbour sets,
+///       tree (kernels/occlusion_normals.h occlusion_surface_normals(): exact neighbour sets,
 ///       closed-form sums along each line). With NearNormalSource::kObjectAndOcclusion (the
 ///       section 3.4 prose and the issue: "the object cloud plus occlusion-surface points"), over
 ///       both, KdTree neighbours. Algorithm 1 swaps near and far in its kd-tree assignment; the
