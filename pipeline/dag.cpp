@@ -1,8 +1,6 @@
 #include "pipeline/dag.h"
 
 #include <algorithm>
-#include <functional>
-#include <queue>
 #include <stdexcept>
 
 namespace insitu {
@@ -49,86 +47,53 @@ StageGraph::StageGraph(std::vector<Stage*> stages, std::set<std::string> inputs)
       fail("stage " + quoted(names_[i]) + " declares a buffer with an empty name");
   }
 
+  // One pass in program order: for each buffer, its writers so far and its readers since the
+  // last of them.
+  std::vector<std::set<std::size_t>> predecessors(n);
+  std::map<std::string, std::vector<std::size_t>> readers_since_write;
+  read_sources_.resize(n);
+  required_sources_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    for (const auto& buffer : writes_[i]) {
-      if (inputs_.count(buffer) != 0)
-        fail("buffer " + quoted(buffer) + " is an input, so no stage may write it, but stage " +
-             quoted(names_[i]) + " does");
-      auto [it, inserted] = writer_of_.emplace(buffer, i);
-      if (!inserted)
-        fail("buffer " + quoted(buffer) + " has two writers: " + names_[it->second] + " and " +
-             names_[i]);
-    }
-  }
-
-  std::vector<std::set<std::size_t>> predecessors(n), successors(n);
-  for (std::size_t i = 0; i < n; ++i) {
+    const std::vector<std::string> optional = unique_in_order(stages_[i]->optional_reads());
+    for (const auto& buffer : optional)
+      if (std::find(reads_[i].begin(), reads_[i].end(), buffer) == reads_[i].end())
+        fail("stage " + quoted(names_[i]) + " declares " + quoted(buffer) +
+             " an optional read, but does not read it");
     for (const auto& buffer : reads_[i]) {
-      auto it = writer_of_.find(buffer);
-      if (it == writer_of_.end()) {
-        if (inputs_.count(buffer) == 0)
-          fail("stage " + quoted(names_[i]) + " reads " + quoted(buffer) +
-               ", which no stage writes and is not an input");
-        continue;
-      }
-      if (it->second == i) continue;  // in-place update: no edge to itself
-      predecessors[i].insert(it->second);
-      successors[it->second].insert(i);
+      const std::vector<std::size_t>& earlier = writers_of_[buffer];
+      if (earlier.empty() && inputs_.count(buffer) == 0)
+        fail("stage " + quoted(names_[i]) + " reads " + quoted(buffer) +
+             " before any stage writes it, and it is not an input");
+      read_sources_[i].push_back(earlier);
+      if (std::find(optional.begin(), optional.end(), buffer) == optional.end())
+        required_sources_[i].push_back(earlier);
+      if (!earlier.empty()) predecessors[i].insert(earlier.back());
     }
+    for (const auto& buffer : writes_[i]) {
+      std::vector<std::size_t>& earlier = writers_of_[buffer];
+      if (!earlier.empty()) predecessors[i].insert(earlier.back());
+      for (std::size_t reader : readers_since_write[buffer]) predecessors[i].insert(reader);
+      readers_since_write[buffer].clear();
+      earlier.push_back(i);
+    }
+    // The next writer of a buffer waits for its readers since this one; an in-place update
+    // needs no entry there, since the next writer waits for it as the previous writer.
+    for (const auto& buffer : reads_[i])
+      if (std::find(writes_[i].begin(), writes_[i].end(), buffer) == writes_[i].end())
+        readers_since_write[buffer].push_back(i);
+  }
+  for (auto it = writers_of_.begin(); it != writers_of_.end();)
+    it = it->second.empty() ? writers_of_.erase(it) : std::next(it);
+
+  std::vector<std::set<std::size_t>> successors(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    predecessors[i].erase(i);
+    for (std::size_t p : predecessors[i]) successors[p].insert(i);
   }
   for (std::size_t i = 0; i < n; ++i) {
     predecessors_.emplace_back(predecessors[i].begin(), predecessors[i].end());
     successors_.emplace_back(successors[i].begin(), successors[i].end());
   }
-
-  // Kahn's algorithm; the min-heap makes ties go to the earliest-inserted stage.
-  std::vector<std::size_t> missing(n);
-  std::priority_queue<std::size_t, std::vector<std::size_t>, std::greater<>> ready;
-  for (std::size_t i = 0; i < n; ++i) {
-    missing[i] = predecessors_[i].size();
-    if (missing[i] == 0) ready.push(i);
-  }
-  std::vector<char> placed(n, 0);
-  order_.reserve(n);
-  while (!ready.empty()) {
-    const std::size_t v = ready.top();
-    ready.pop();
-    placed[v] = 1;
-    order_.push_back(v);
-    for (std::size_t s : successors_[v])
-      if (--missing[s] == 0) ready.push(s);
-  }
-  if (order_.size() == n) return;
-
-  // Every unplaced stage has an unplaced predecessor, so walking predecessors from one of them
-  // must come back to a stage already on the walk: that loop is a cycle.
-  std::size_t v = static_cast<std::size_t>(std::find(placed.begin(), placed.end(), 0) -
-                                           placed.begin());
-  std::vector<std::size_t> walk;
-  std::vector<std::ptrdiff_t> position(n, -1);
-  while (position[v] < 0) {
-    position[v] = static_cast<std::ptrdiff_t>(walk.size());
-    walk.push_back(v);
-    v = *std::find_if(predecessors_[v].begin(), predecessors_[v].end(),
-                      [&](std::size_t p) { return !placed[p]; });
-  }
-  // The walk runs against the edges; reverse it, then start at the earliest-inserted stage.
-  std::vector<std::size_t> cycle(walk.begin() + position[v], walk.end());
-  std::reverse(cycle.begin(), cycle.end());
-  std::rotate(cycle.begin(), std::min_element(cycle.begin(), cycle.end()), cycle.end());
-
-  std::string stages_text, buffers_text;
-  for (std::size_t k = 0; k < cycle.size(); ++k) {
-    const std::size_t from = cycle[k], to = cycle[(k + 1) % cycle.size()];
-    stages_text += names_[from] + " -> ";
-    const auto& read = reads_[to];
-    const auto carried = std::find_if(read.begin(), read.end(), [&](const std::string& b) {
-      auto it = writer_of_.find(b);
-      return it != writer_of_.end() && it->second == from;
-    });
-    buffers_text += (k == 0 ? "" : ", ") + quoted(*carried);
-  }
-  fail("cycle: " + stages_text + names_[cycle.front()] + " (through " + buffers_text + ")");
 }
 
 std::optional<std::size_t> StageGraph::find(const std::string& name) const {
@@ -137,9 +102,9 @@ std::optional<std::size_t> StageGraph::find(const std::string& name) const {
   return static_cast<std::size_t>(it - names_.begin());
 }
 
-std::optional<std::size_t> StageGraph::writer(const std::string& buffer) const {
-  const auto it = writer_of_.find(buffer);
-  if (it == writer_of_.end()) return std::nullopt;
+std::vector<std::size_t> StageGraph::writers(const std::string& buffer) const {
+  const auto it = writers_of_.find(buffer);
+  if (it == writers_of_.end()) return {};
   return it->second;
 }
 

@@ -15,7 +15,19 @@ StageError::StageError(std::string stage, const std::string& original_what)
 
 struct Scheduler::Impl {
   using Clock = std::chrono::steady_clock;
-  enum class State : char { kWaiting, kReady, kRunning, kDone, kFailed };
+  enum class State : char { kWaiting, kReady, kRunning, kDone, kSkipped, kFailed };
+
+  // Whether what stage `s` reads was left unproduced in this run: for one of its required
+  // reads, every earlier writer was skipped (a read of the run's starting value has no writers
+  // to ask).
+  bool inputs_skipped(std::size_t s) const {
+    for (const std::vector<std::size_t>& sources : graph_->required_sources(s))
+      if (!sources.empty() && std::all_of(sources.begin(), sources.end(), [&](std::size_t w) {
+            return state_[w] == State::kSkipped;
+          }))
+        return true;
+    return false;
+  }
 
   Impl(int threads, OnFailure on_failure)
       : threads_(std::max(1, threads)), on_failure_(on_failure) {
@@ -67,11 +79,17 @@ struct Scheduler::Impl {
       Stage& stage = graph_->stage(s);
       BufferStore& buffers = *buffers_;
 
+      const bool skip_for_inputs = inputs_skipped(s);
+
       lock.unlock();
       const Clock::time_point start = Clock::now();
       std::exception_ptr error;
+      bool ran = false;
       try {
-        stage.run(buffers);
+        if (!skip_for_inputs && stage.should_run(buffers)) {
+          ran = true;
+          stage.run(buffers);
+        }
       } catch (...) {
         error = std::current_exception();
       }
@@ -90,7 +108,7 @@ struct Scheduler::Impl {
         errors_[s] = error;
         if (on_failure_ == OnFailure::kStopLaunching) stopping_ = true;
       } else {
-        state_[s] = State::kDone;
+        state_[s] = ran ? State::kDone : State::kSkipped;
         for (std::size_t next : graph_->successors(s))
           if (--unfinished_predecessors_[next] == 0) {
             state_[next] = State::kReady;
@@ -211,6 +229,8 @@ RunResult Scheduler::run(const StageGraph& graph, BufferStore& buffers,
   for (std::size_t s = 0; s < n; ++s) {
     if (m.state_[s] == Impl::State::kDone)
       result.timings.push_back(std::move(m.timings_[s]));
+    else if (m.state_[s] == Impl::State::kSkipped)
+      result.skipped.push_back(graph.name(s));
     else
       result.not_run.push_back(graph.name(s));
   }

@@ -4,13 +4,19 @@
 /// std::jthread workers, each stage as soon as the writers of everything it reads have
 /// finished, and records when and where each stage ran.
 ///
-/// Determinism. With no stop and no failure every stage runs exactly once, after its
-/// predecessors; since each buffer has one writer and its readers wait for it, the buffers hold
-/// the same values at any thread count (given stages that are deterministic themselves).
-/// Among the stages that are ready at once, the earliest-inserted starts first, so one worker
-/// runs StageGraph::topological_order() exactly. A failure, by default, skips exactly the
-/// stages that depend on a failed stage (OnFailure::kSkipDependents), so which stages run, and
-/// which exception reaches the caller, do not depend on timing or on the thread count.
+/// Determinism. With no stop and no failure every stage runs (or is skipped) exactly once,
+/// after its predecessors; the graph's edges order every pair of stages that share a buffer
+/// with a writer among them as their insertion order does, so the buffers hold what running
+/// the stages one after another in insertion order gives, at any thread count (given stages
+/// that are deterministic themselves). Among the stages that are ready at once, the
+/// earliest-inserted starts first, so one worker runs them in insertion order.
+/// Skipping. A ready stage is skipped when every earlier writer of one of its reads (other
+/// than Stage::optional_reads()) was skipped, i.e. what it would read was not produced in this
+/// run, or when Stage::should_run() says no; either depends on data alone, not on timing. A
+/// skipped stage counts as finished for its successors and leaves its buffers as they were.
+/// Failures. By default a failure skips exactly the stages that depend on the failed stage
+/// (OnFailure::kSkipDependents), so which stages run, and which exception reaches the caller,
+/// do not depend on timing or on the thread count.
 /// A stop request is different by nature: it arrives at some moment (a signal, a deadline),
 /// and which stages had started by then depends on that moment. A decision that must be
 /// reproducible (e.g. "the model is complete") belongs in data that later stages read, or in
@@ -53,6 +59,9 @@ struct RunResult {
   std::vector<StageTiming> timings;
   /// Names of the stages that did not run, in insertion order; empty when kCompleted.
   std::vector<std::string> not_run;
+  /// Names of the stages that were skipped (Stage::should_run(), or nothing produced for them
+  /// to read), in insertion order. They are neither in timings nor in not_run.
+  std::vector<std::string> skipped;
 
   explicit operator bool() const { return status == Status::kCompleted; }
 };
@@ -99,8 +108,10 @@ class Scheduler {
   /// Number of workers, counting the calling thread (>= 1).
   int threads() const;
 
-  /// Runs every stage of `graph` once over `buffers`. A stage starts when all its
-  /// predecessors have finished; ready stages start earliest-inserted first.
+  /// Runs every stage of `graph` once over `buffers`. A stage starts (or is skipped) when all
+  /// its predecessors have finished or were skipped; ready stages start earliest-inserted
+  /// first. Stage::should_run() is called on the worker that would run the stage, outside the
+  /// lock; an exception from it counts as the stage's failure.
   ///
   /// `should_stop` (optional) is asked before each stage starts, under the scheduler's lock
   /// (so never concurrently with itself, but while other stages run: it must not look at

@@ -3,6 +3,7 @@
 /// Stage and BufferStore: the unit of work of an iteration and the named buffers between stages.
 
 #include <any>
+#include <functional>
 #include <map>
 #include <memory>
 #include <stdexcept>
@@ -61,7 +62,47 @@ class Stage {
   virtual std::string name() const = 0;
   virtual std::vector<std::string> reads() const = 0;
   virtual std::vector<std::string> writes() const = 0;
+  /// Whether run() is called in this run of the graph, decided from the buffers the stage
+  /// reads (their values are final when it is asked). A stage that says no is skipped: it
+  /// writes nothing, so its buffers keep the values they had. A stage is also skipped, without
+  /// being asked, when every earlier writer of something it reads was skipped (the Scheduler).
+  virtual bool should_run(const BufferStore& buffers) const { return true; }
+  /// Reads (among reads()) that do not make the stage skip when no earlier writer of them ran:
+  /// the stage then sees the value the buffer kept, and tells from its other reads whether it
+  /// is this run's (the stage that joins the branches of a choice, only one of which ran).
+  virtual std::vector<std::string> optional_reads() const { return {}; }
   virtual void run(BufferStore& buffers) = 0;
+};
+
+/// Another stage under its own name, run only when a condition holds: for a stage that one graph
+/// uses twice (the second tier's view configurations, roadmap update and path search), or one
+/// that runs only in some iterations. It declares what `inner` declares, plus `condition_reads`,
+/// the buffers `condition` looks at (and nothing else). `inner` must outlive it.
+class GatedStage final : public Stage {
+ public:
+  using Condition = std::function<bool(const BufferStore&)>;
+  GatedStage(std::string name, Stage& inner, std::vector<std::string> condition_reads,
+             Condition condition)
+      : name_(std::move(name)), inner_(&inner), condition_reads_(std::move(condition_reads)),
+        condition_(std::move(condition)) {}
+  std::string name() const override { return name_; }
+  std::vector<std::string> reads() const override {
+    std::vector<std::string> r = inner_->reads();
+    r.insert(r.end(), condition_reads_.begin(), condition_reads_.end());
+    return r;
+  }
+  std::vector<std::string> writes() const override { return inner_->writes(); }
+  std::vector<std::string> optional_reads() const override { return inner_->optional_reads(); }
+  bool should_run(const BufferStore& buffers) const override {
+    return condition_(buffers) && inner_->should_run(buffers);
+  }
+  void run(BufferStore& buffers) override { inner_->run(buffers); }
+
+ private:
+  std::string name_;
+  Stage* inner_;
+  std::vector<std::string> condition_reads_;
+  Condition condition_;
 };
 
 }  // namespace insitu

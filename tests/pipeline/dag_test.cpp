@@ -1,4 +1,5 @@
-// StageGraph: validation messages, edges, in-place updates and the deterministic order.
+// StageGraph: validation messages, and the edges that program order gives (read after write,
+// write after read, write after write, in-place updates).
 
 #include "pipeline/dag.h"
 
@@ -42,7 +43,7 @@ std::string construction_error(const std::vector<Stage*>& stages,
   return "";
 }
 
-TEST(StageGraph, DiamondEdgesAndOrder) {
+TEST(StageGraph, DiamondEdges) {
   Declared a("a", {"scan"}, {"x"});
   Declared b("b", {"x"}, {"y"});
   Declared c("c", {"x"}, {"z"});
@@ -56,45 +57,75 @@ TEST(StageGraph, DiamondEdgesAndOrder) {
   EXPECT_THAT(graph.predecessors(3), ElementsAre(1, 2));
   EXPECT_THAT(graph.successors(0), ElementsAre(1, 2));
   EXPECT_THAT(graph.successors(3), ElementsAre());
-  EXPECT_THAT(graph.topological_order(), ElementsAre(0, 1, 2, 3));
-  EXPECT_EQ(graph.writer("y"), 1u);
-  EXPECT_EQ(graph.writer("scan"), std::nullopt);  // an input has no writer stage
-  EXPECT_EQ(graph.writer("nothing"), std::nullopt);
+  EXPECT_THAT(graph.writers("y"), ElementsAre(1));
+  EXPECT_THAT(graph.writers("scan"), ElementsAre());  // an input no stage writes
+  EXPECT_THAT(graph.writers("nothing"), ElementsAre());
+  EXPECT_THAT(graph.read_sources(3), ElementsAre(ElementsAre(1), ElementsAre(2)));
+  EXPECT_THAT(graph.read_sources(0), ElementsAre(ElementsAre()));  // the run's scan
   EXPECT_EQ(graph.find("c"), 2u);
   EXPECT_EQ(graph.find("e"), std::nullopt);
   EXPECT_THAT(graph.buffers(), ElementsAre("out", "scan", "x", "y", "z"));
 }
 
-TEST(StageGraph, TiesGoToTheEarliestInsertedStage) {
-  // Inserted out of dependency order: "late" is a source inserted last, "mid" needs "first".
-  Declared mid("mid", {"f"}, {"m"});
-  Declared first("first", {}, {"f"});
-  Declared other("other", {}, {"o"});
-  Declared sink("sink", {"m", "o"}, {});
-  Declared late("late", {}, {"l"});
-  const StageGraph graph({&mid, &first, &other, &sink, &late});
-  // Ready at start: first(1), other(2), late(4). Take 1 -> mid(0) becomes ready and is the
-  // earliest; then other(2) -> sink(3) ready; then sink(3) before late(4).
-  EXPECT_THAT(graph.topological_order(), ElementsAre(1, 0, 2, 3, 4));
-}
-
-TEST(StageGraph, IndependentStagesKeepInsertionOrder) {
+TEST(StageGraph, IndependentStagesHaveNoEdges) {
   Declared c("c", {}, {"c"}), a("a", {}, {"a"}), b("b", {}, {"b"});
-  EXPECT_THAT(StageGraph({&c, &a, &b}).topological_order(), ElementsAre(0, 1, 2));
-  EXPECT_THAT(StageGraph({&b, &c, &a}).topological_order(), ElementsAre(0, 1, 2));
+  const StageGraph graph({&c, &a, &b});
+  for (std::size_t i = 0; i < graph.size(); ++i) {
+    EXPECT_THAT(graph.predecessors(i), ElementsAre());
+    EXPECT_THAT(graph.successors(i), ElementsAre());
+  }
 }
 
-TEST(StageGraph, InPlaceUpdateIsTheWriterAndReadersComeAfter) {
-  // integrate reads and writes "model" (in-place); mesh, inserted first, reads the model and
-  // must run after integrate.
-  Declared mesh("mesh", {"model"}, {"mesh"});
-  Declared integrate("integrate", {"cloud", "model"}, {"model"});
+TEST(StageGraph, InPlaceUpdateSeesTheEarlierValueAndLaterReadersSeeItsOwn) {
+  // integrate reads and writes "model" (in place); mesh, inserted after it, meshes the updated
+  // model; stats, inserted before it, sees the model from the start of the run.
   Declared registration("register", {"scan"}, {"cloud"});
-  const StageGraph graph({&mesh, &integrate, &registration}, {"scan"});
-  EXPECT_EQ(graph.writer("model"), 1u);
-  EXPECT_THAT(graph.predecessors(1), ElementsAre(2));  // no edge from integrate to itself
-  EXPECT_THAT(graph.predecessors(0), ElementsAre(1));
-  EXPECT_THAT(graph.topological_order(), ElementsAre(2, 1, 0));
+  Declared stats("stats", {"model"}, {"stats"});
+  Declared integrate("integrate", {"cloud", "model"}, {"model"});
+  Declared mesh("mesh", {"model"}, {"mesh"});
+  const StageGraph graph({&registration, &stats, &integrate, &mesh}, {"scan", "model"});
+  EXPECT_THAT(graph.writers("model"), ElementsAre(2));
+  EXPECT_THAT(graph.read_sources(1), ElementsAre(ElementsAre()));  // the run's starting model
+  // integrate waits for register (its cloud) and for stats (which must see the model first).
+  EXPECT_THAT(graph.predecessors(2), ElementsAre(0, 1));  // and no edge to itself
+  EXPECT_THAT(graph.predecessors(3), ElementsAre(2));
+}
+
+TEST(StageGraph, WritersOfOneBufferApplyInInsertionOrder) {
+  // targets rewrites the target set, attempts updates it in place, nbv reads the result;
+  // plan, inserted first, reads the set from the start of the run.
+  Declared plan("plan", {"targets"}, {"plan"});
+  Declared targets("targets", {"scan"}, {"targets"});
+  Declared attempts("attempts", {"plan", "targets"}, {"targets"});
+  Declared nbv("nbv", {"targets"}, {"views"});
+  const StageGraph graph({&plan, &targets, &attempts, &nbv}, {"scan", "targets"});
+  EXPECT_THAT(graph.writers("targets"), ElementsAre(1, 2));
+  EXPECT_THAT(graph.predecessors(1), ElementsAre(0));     // write after plan's read
+  EXPECT_THAT(graph.predecessors(2), ElementsAre(0, 1));  // its plan; write after write
+  EXPECT_THAT(graph.predecessors(3), ElementsAre(2));     // the last writer before it
+  EXPECT_THAT(graph.read_sources(2), ElementsAre(ElementsAre(0), ElementsAre(1)));
+  EXPECT_THAT(graph.read_sources(3), ElementsAre(ElementsAre(1, 2)));
+}
+
+TEST(StageGraph, EveryEdgeRunsForwardInInsertionOrder) {
+  // A reader inserted before the writer of what it reads sees the run's starting value: the
+  // writer waits for it (no cycle is possible, whatever the declarations).
+  Declared registration("register", {"scan", "model"}, {"X_WS"});
+  Declared integrate("integrate", {"X_WS"}, {"model"});
+  const StageGraph graph({&registration, &integrate}, {"scan", "model"});
+  EXPECT_THAT(graph.predecessors(1), ElementsAre(0));
+  EXPECT_THAT(graph.successors(0), ElementsAre(1));
+  Declared tail("tail", {"c"}, {});
+  Declared c("c", {"b"}, {"c"});
+  Declared source("source", {}, {"s"});
+  Declared a("a", {"s", "c"}, {"a"});
+  Declared b("b", {"a"}, {"b"});
+  const StageGraph longer({&tail, &c, &source, &a, &b}, {"b", "c"});
+  for (std::size_t i = 0; i < longer.size(); ++i)
+    for (std::size_t p : longer.predecessors(i)) EXPECT_LT(p, i);
+  EXPECT_THAT(longer.predecessors(1), ElementsAre(0));     // tail read c's starting value
+  EXPECT_THAT(longer.predecessors(3), ElementsAre(1, 2));  // c's new value, s
+  EXPECT_THAT(longer.predecessors(4), ElementsAre(1, 3));  // c read b's starting value; a
 }
 
 TEST(StageGraph, DuplicateDeclarationsCountOnce) {
@@ -109,51 +140,47 @@ TEST(StageGraph, DuplicateDeclarationsCountOnce) {
 TEST(StageGraph, EmptyGraph) {
   const StageGraph graph({});
   EXPECT_EQ(graph.size(), 0u);
-  EXPECT_TRUE(graph.topological_order().empty());
 }
 
-TEST(StageGraph, CycleNamesItsStages) {
-  Declared registration("register", {"scan", "model"}, {"X_WS"});
-  Declared integrate("integrate", {"X_WS"}, {"model"});
-  EXPECT_THAT(construction_error({&registration, &integrate}, {"scan"}),
-              MatchesRegex("cycle: register -> integrate -> register .*"));
-  EXPECT_EQ(construction_error({&registration, &integrate}, {"scan"}),
-            "cycle: register -> integrate -> register (through 'X_WS', 'model')");
-}
-
-TEST(StageGraph, LongerCycleStartsAtItsEarliestInsertedStage) {
-  // Stages off the cycle (source, tail) must not appear in the message.
-  Declared tail("tail", {"c"}, {});
-  Declared c("c", {"b"}, {"c"});
-  Declared source("source", {}, {"s"});
-  Declared a("a", {"s", "c"}, {"a"});
-  Declared b("b", {"a"}, {"b"});
-  EXPECT_EQ(construction_error({&tail, &c, &source, &a, &b}),
-            "cycle: c -> a -> b -> c (through 'c', 'a', 'b')");
-}
-
-TEST(StageGraph, TwoWritersOfOneBuffer) {
-  Declared integrate("integrate", {}, {"model"});
-  Declared mesh("mesh", {}, {"mesh", "model"});
-  EXPECT_THAT(construction_error({&integrate, &mesh}),
-              MatchesRegex("buffer 'model' has two writers: integrate and mesh"));
-}
-
-TEST(StageGraph, ReadWithoutWriter) {
+TEST(StageGraph, ReadBeforeAnyWriter) {
   Declared targets("targets", {"map"}, {"target_set"});
   Declared nbv("nbv", {"targets"}, {"view"});
   EXPECT_THAT(construction_error({&targets, &nbv}, {"map"}),
-              MatchesRegex("stage 'nbv' reads 'targets', which no stage writes and is not an "
-                           "input"));
+              MatchesRegex("stage 'nbv' reads 'targets' before any stage writes it, and it is "
+                           "not an input"));
   // The same buffer given as an input is fine.
   EXPECT_EQ(construction_error({&targets, &nbv}, {"map", "targets"}), "");
+  // So is a read that a later stage's write follows, when the buffer is an input: the value
+  // carried from the previous run.
+  Declared plan("plan", {"map"}, {"plan"});
+  Declared update("map_update", {"plan", "map"}, {"map"});
+  EXPECT_THAT(construction_error({&plan, &update}, {}),
+              MatchesRegex("stage 'plan' reads 'map' before any stage writes it.*"));
+  EXPECT_EQ(construction_error({&plan, &update}, {"map"}), "");
 }
 
-TEST(StageGraph, StageMayNotWriteAnInput) {
-  Declared registration("register", {"scan"}, {"scan"});
-  EXPECT_THAT(construction_error({&registration}, {"scan"}),
-              MatchesRegex("buffer 'scan' is an input, so no stage may write it, but stage "
-                           "'register' does"));
+TEST(StageGraph, OptionalReadsAreNotRequired) {
+  class Join final : public Stage {
+   public:
+    explicit Join(std::vector<std::string> optional) : optional_(std::move(optional)) {}
+    std::string name() const override { return "join"; }
+    std::vector<std::string> reads() const override { return {"a", "b"}; }
+    std::vector<std::string> optional_reads() const override { return optional_; }
+    std::vector<std::string> writes() const override { return {"c"}; }
+    void run(BufferStore&) override {}
+
+   private:
+    std::vector<std::string> optional_;
+  };
+  Declared a("write_a", {}, {"a"}), b("write_b", {}, {"b"});
+  Join join({"b"});
+  const StageGraph graph({&a, &b, &join});
+  EXPECT_THAT(graph.read_sources(2), ElementsAre(ElementsAre(0), ElementsAre(1)));
+  EXPECT_THAT(graph.required_sources(2), ElementsAre(ElementsAre(0)));
+  EXPECT_THAT(graph.predecessors(2), ElementsAre(0, 1));  // it still waits for both
+  Join wrong({"x"});
+  EXPECT_EQ(construction_error({&a, &b, &wrong}),
+            "stage 'join' declares 'x' an optional read, but does not read it");
 }
 
 TEST(StageGraph, BadStageList) {

@@ -123,29 +123,29 @@ TEST_P(SchedulerThreads, DiamondRunsInDependencyOrder) {
   EXPECT_GE(td.start_ms, tb.end_ms);
   EXPECT_GE(td.start_ms, tc.end_ms);
   if (GetParam() == 1) {
-    // One worker, the calling thread, in topological order: B before C.
+    // One worker, the calling thread, in insertion order: B before C.
     EXPECT_GE(tc.start_ms, tb.end_ms);
     for (const auto& t : result.timings) EXPECT_EQ(t.worker, 0);
   }
 }
 
-TEST_P(SchedulerThreads, OneWorkerReplaysTheTopologicalOrder) {
+TEST_P(SchedulerThreads, OneWorkerRunsInInsertionOrder) {
   std::vector<std::string> started;  // one worker: no concurrent access
   auto record = [&](const std::string& name) {
     return [&started, name](BufferStore&) { started.push_back(name); };
   };
-  FnStage mid("mid", {"f"}, {"m"}, record("mid"));
+  // "late" is independent of everything and inserted last; "sink" needs "mid" and "other".
   FnStage first("first", {}, {"f"}, record("first"));
   FnStage other("other", {}, {"o"}, record("other"));
+  FnStage mid("mid", {"f"}, {"m"}, record("mid"));
   FnStage sink("sink", {"m", "o"}, {}, record("sink"));
   FnStage late("late", {}, {"l"}, record("late"));
-  const StageGraph graph({&mid, &first, &other, &sink, &late});
+  const StageGraph graph({&first, &other, &mid, &sink, &late});
   BufferStore store;
   for (const char* name : {"f", "m", "o", "l"}) store.emplace<int>(name, 0);
   if (GetParam() != 1) GTEST_SKIP() << "the start order is fixed only with one worker";
   Scheduler(Parallelism{1}).run(graph, store);
-  // Same as StageGraph.TiesGoToTheEarliestInsertedStage: order 1, 0, 2, 3, 4.
-  EXPECT_THAT(started, ElementsAre("first", "mid", "other", "sink", "late"));
+  EXPECT_THAT(started, ElementsAre("first", "other", "mid", "sink", "late"));
 }
 
 TEST_P(SchedulerThreads, IndependentStagesRunConcurrently) {
@@ -386,37 +386,41 @@ TEST(Scheduler, StopLaunchingPolicyStopsAtTheFirstFailure) {
   EXPECT_TRUE(b_ran);  // b does not depend on a
 }
 
-// A DAG of integer "hash" stages; each buffer's value must equal the one computed directly
-// from the definitions (memoised recursion over the declarations, no scheduler, no graph),
-// for any thread count, over repeated runs on one scheduler.
-TEST(Scheduler, ResultsDoNotDependOnTheThreadCount) {
+// A graph of integer "hash" stages that read, overwrite and update buffers in place, some
+// before and some after other writers of the same buffer. Its meaning is running the stages one
+// after another in insertion order (the reference below calls them in a plain loop, with no
+// scheduler and no graph); every thread count must give the same buffers, over repeated runs
+// on one scheduler.
+TEST(Scheduler, ResultsEqualTheStagesRunInInsertionOrder) {
   struct Spec {
     std::string name;
     std::vector<std::string> reads;
     std::string write;
   };
-  // Inserted in a shuffled order on purpose; "in" is the input.
+  // v1 and v3 are read before they are written (their values from the start of the run), v2
+  // and v5 have several writers, s5, s6 and s11 update in place.
   const std::vector<Spec> specs = {
-      {"s7", {"v3", "v6"}, "v7"}, {"s1", {"in"}, "v1"},          {"s4", {"v1", "v2"}, "v4"},
-      {"s2", {"in"}, "v2"},       {"s6", {"v4"}, "v6"},          {"s3", {"v1"}, "v3"},
-      {"s5", {"v2", "in"}, "v5"}, {"s8", {"v5", "v7", "v1"}, "v8"}, {"s9", {"v8"}, "v9"},
-      {"s10", {"v5"}, "v10"},
+      {"s1", {"in", "v1"}, "v2"},  {"s2", {"v2", "v3"}, "v4"},       {"s3", {"in"}, "v1"},
+      {"s4", {"v4"}, "v5"},        {"s5", {"v1", "v2"}, "v2"},       {"s6", {"v5", "v4"}, "v5"},
+      {"s7", {"v2"}, "v6"},        {"s8", {"v5", "v6", "v1"}, "v3"}, {"s9", {"v3"}, "v7"},
+      {"s10", {"v2"}, "v5"},       {"s11", {"v7", "v5"}, "v7"},
   };
   const auto mix = [](std::uint64_t h, std::uint64_t v) {
     return (h ^ v) * 1099511628211ull;  // FNV-1a step
   };
-  constexpr std::uint64_t kInput = 0x9e3779b97f4a7c15ull;
-
-  std::map<std::string, std::uint64_t> truth{{"in", kInput}};
-  std::function<std::uint64_t(const std::string&)> value = [&](const std::string& buffer) {
-    if (auto it = truth.find(buffer); it != truth.end()) return it->second;
-    const auto spec = std::find_if(specs.begin(), specs.end(),
-                                   [&](const Spec& s) { return s.write == buffer; });
-    std::uint64_t h = 1469598103934665603ull ^ std::hash<std::string>{}(spec->name);
-    for (const auto& r : spec->reads) h = mix(h, value(r));
-    return truth[buffer] = h;
+  const auto step = [mix](const Spec& spec, BufferStore& s) {
+    std::uint64_t h = 1469598103934665603ull ^ std::hash<std::string>{}(spec.name);
+    for (const auto& r : spec.reads) h = mix(h, s.get<std::uint64_t>(r));
+    s.get<std::uint64_t>(spec.write) = h;
   };
-  for (const auto& s : specs) value(s.write);
+  const std::vector<std::string> buffers = {"in", "v1", "v2", "v3", "v4", "v5", "v6", "v7"};
+  const auto fill = [&](BufferStore& store) {
+    std::uint64_t start = 0x9e3779b97f4a7c15ull;
+    for (const auto& b : buffers) store.emplace<std::uint64_t>(b, start++);
+  };
+  BufferStore reference;
+  fill(reference);
+  for (const Spec& spec : specs) step(spec, reference);
 
   std::vector<std::unique_ptr<FnStage>> stages;
   std::vector<Stage*> pointers;
@@ -426,32 +430,147 @@ TEST(Scheduler, ResultsDoNotDependOnTheThreadCount) {
     const auto delay = std::chrono::microseconds(200 * ((i * 7) % 5));
     stages.push_back(std::make_unique<FnStage>(
         spec.name, spec.reads, std::vector<std::string>{spec.write},
-        [spec, mix, delay](BufferStore& s) {
+        [spec, step, delay](BufferStore& s) {
           std::this_thread::sleep_for(delay);
-          std::uint64_t h = 1469598103934665603ull ^ std::hash<std::string>{}(spec.name);
-          for (const auto& r : spec.reads) h = mix(h, s.get<std::uint64_t>(r));
-          s.get<std::uint64_t>(spec.write) = h;
+          step(spec, s);
         }));
     pointers.push_back(stages.back().get());
   }
-  const StageGraph graph(pointers, {"in"});
+  const StageGraph graph(pointers, {"in", "v1", "v3", "v5", "v7"});
 
   for (int threads : {1, 2, 4}) {
     Scheduler scheduler(Parallelism{threads});
     for (int repeat = 0; repeat < 10; ++repeat) {
       BufferStore store;
-      for (const auto& buffer : graph.buffers()) store.emplace<std::uint64_t>(buffer, 0);
-      store.get<std::uint64_t>("in") = kInput;
+      fill(store);
       const RunResult result = scheduler.run(graph, store);
       ASSERT_TRUE(result);
       ASSERT_EQ(result.timings.size(), specs.size());
-      for (const auto& [buffer, expected] : truth)
-        EXPECT_EQ(store.get<std::uint64_t>(buffer), expected)
+      for (const auto& buffer : buffers)
+        EXPECT_EQ(store.get<std::uint64_t>(buffer), reference.get<std::uint64_t>(buffer))
             << buffer << ", " << threads << " threads";
       // Every stage started after all its predecessors ended, by the recorded times.
       for (std::size_t s = 0; s < graph.size(); ++s)
         for (std::size_t p : graph.predecessors(s))
           EXPECT_GE(result.timings[s].start_ms, result.timings[p].end_ms);
+    }
+  }
+}
+
+// A stage that runs only when the buffer "go" holds a non-zero value.
+class GatedFnStage final : public Stage {
+ public:
+  GatedFnStage(std::string name, std::vector<std::string> reads, std::vector<std::string> writes,
+               std::function<void(BufferStore&)> fn)
+      : inner_(std::move(name), std::move(reads), std::move(writes), std::move(fn)) {}
+  std::string name() const override { return inner_.name(); }
+  std::vector<std::string> reads() const override {
+    std::vector<std::string> r = inner_.reads();
+    r.push_back("go");
+    return r;
+  }
+  std::vector<std::string> writes() const override { return inner_.writes(); }
+  bool should_run(const BufferStore& buffers) const override {
+    return buffers.get<int>("go") != 0;
+  }
+  void run(BufferStore& buffers) override { inner_.run(buffers); }
+
+ private:
+  FnStage inner_;
+};
+
+// What a skipped stage leaves: its buffers as they were; the stages that would read what only
+// it produces are skipped too; a stage whose buffer an earlier writer that ran produced runs.
+TEST(Scheduler, SkippedStagesAndWhatTheySkipAreTheSameAtAnyThreadCount) {
+  for (int threads : {1, 2, 3}) {
+    for (int go : {0, 1}) {
+      std::mutex mutex;
+      std::set<std::string> ran;
+      auto mark = [&](const std::string& name, std::function<void(BufferStore&)> body) {
+        return [&, name, body](BufferStore& s) {
+          {
+            std::lock_guard lock(mutex);
+            ran.insert(name);
+          }
+          body(s);
+        };
+      };
+      FnStage decide("decide", {}, {"go"},
+                     mark("decide", [go](BufferStore& s) { s.get<int>("go") = go; }));
+      FnStage plan("plan", {}, {"plan"},
+                   mark("plan", [](BufferStore& s) { s.get<int>("plan") = 1; }));
+      GatedFnStage second("second", {"plan"}, {"plan", "extra"},
+                          mark("second", [](BufferStore& s) {
+                            s.get<int>("plan") = 2;
+                            s.get<int>("extra") = 5;
+                          }));
+      FnStage use_extra("use_extra", {"extra"}, {"used"}, mark("use_extra", [](BufferStore& s) {
+                          s.get<int>("used") = s.get<int>("extra");
+                        }));
+      FnStage then("then", {"used"}, {"then"}, mark("then", [](BufferStore& s) {
+                     s.get<int>("then") = s.get<int>("used") + 1;
+                   }));
+      FnStage use_plan("use_plan", {"plan"}, {"chosen"}, mark("use_plan", [](BufferStore& s) {
+                         s.get<int>("chosen") = 10 * s.get<int>("plan");
+                       }));
+      const StageGraph graph({&decide, &plan, &second, &use_extra, &then, &use_plan});
+      BufferStore store;
+      for (const char* name : {"go", "plan", "extra", "used", "then", "chosen"})
+        store.emplace<int>(name, -1);
+      const RunResult result = Scheduler(Parallelism{threads}).run(graph, store);
+      ASSERT_TRUE(result);
+      if (go) {
+        EXPECT_THAT(result.skipped, ElementsAre());
+        EXPECT_EQ(store.get<int>("chosen"), 20);
+        EXPECT_EQ(store.get<int>("then"), 6);
+      } else {
+        EXPECT_THAT(result.skipped, ElementsAre("second", "use_extra", "then"))
+            << threads << " threads";
+        EXPECT_THAT(ran, ElementsAre("decide", "plan", "use_plan"));  // std::set: sorted
+        EXPECT_EQ(store.get<int>("chosen"), 10);  // the plan as the first writer left it
+        EXPECT_EQ(store.get<int>("extra"), -1);   // as it was before the run
+        EXPECT_EQ(store.get<int>("then"), -1);
+      }
+      EXPECT_EQ(result.timings.size() + result.skipped.size(), graph.size());
+      EXPECT_TRUE(result.not_run.empty());
+    }
+  }
+}
+
+// A stage that joins two branches reads both; the one that was not taken does not skip it.
+class JoinStage final : public Stage {
+ public:
+  std::string name() const override { return "join"; }
+  std::vector<std::string> reads() const override { return {"go", "first", "second"}; }
+  std::vector<std::string> optional_reads() const override { return {"first", "second"}; }
+  std::vector<std::string> writes() const override { return {"joined"}; }
+  void run(BufferStore& s) override {
+    s.get<int>("joined") = s.get<int>("go") ? s.get<int>("second") : s.get<int>("first");
+  }
+};
+
+TEST(Scheduler, AnOptionalReadOfAnUnproducedBufferDoesNotSkip) {
+  for (int threads : {1, 2}) {
+    for (int go : {0, 1}) {
+      FnStage decide("decide", {}, {"go"}, [go](BufferStore& s) { s.get<int>("go") = go; });
+      GatedFnStage second("second_branch", {}, {"second"},
+                          [](BufferStore& s) { s.get<int>("second") = 2; });
+      // The first branch runs only when the second does not.
+      class NotGo final : public Stage {
+       public:
+        std::string name() const override { return "first_branch"; }
+        std::vector<std::string> reads() const override { return {"go"}; }
+        std::vector<std::string> writes() const override { return {"first"}; }
+        bool should_run(const BufferStore& s) const override { return s.get<int>("go") == 0; }
+        void run(BufferStore& s) override { s.get<int>("first") = 1; }
+      } first;
+      JoinStage join;
+      const StageGraph graph({&decide, &first, &second, &join});
+      BufferStore store;
+      for (const char* name : {"go", "first", "second", "joined"}) store.emplace<int>(name, -1);
+      const RunResult result = Scheduler(Parallelism{threads}).run(graph, store);
+      EXPECT_THAT(result.skipped, ElementsAre(go ? "first_branch" : "second_branch"));
+      EXPECT_EQ(store.get<int>("joined"), go ? 2 : 1);
     }
   }
 }
