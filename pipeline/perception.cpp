@@ -23,8 +23,9 @@ RegisterConfig perception_register_config(const std::optional<PoseSigma>& pose_s
 
 Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
                        const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism,
-                       std::optional<PoseSigma> pose_sigma, bool refine_poses)
-    : scanner_(scanner),
+                       std::optional<PoseSigma> pose_sigma, bool refine_poses,
+                       BufferStore* buffers)
+    : parallelism_(parallelism),
       refine_poses_(refine_poses),
       ingest_(scanner, object_bbox),
       register_(perception_register_config(pose_sigma)),
@@ -38,44 +39,47 @@ Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& work
       targets_(scanner, object_bbox, TargetConfig{}, parallelism,
                TargetStageBuffers{.registration = refine_poses ? "refined" : "registration"}),
       mesh_(MeshConfig{}, MeshStageBuffers{}, parallelism),
-      scheduler_(parallelism) {
-  buffers_.emplace<Scan>("scan");
-  buffers_.emplace<PointSet>("scan_points");
-  PointSet& model = buffers_.emplace<PointSet>("model");
+      buffers_(buffers ? buffers : &own_buffers_) {
+  buffers_->emplace<Scan>("scan");
+  buffers_->emplace<PointSet>("scan_points");
+  PointSet& model = buffers_->emplace<PointSet>("model");
   model.enable_normals();
   model.enable_counts();
-  buffers_.emplace<ScanRegistration>("registration");
-  buffers_.emplace<ScanRegistration>("refined");
-  buffers_.emplace<ScanPoses>("scan_poses");
-  buffers_.emplace<PointSet>("registered_points");
-  buffers_.emplace<VoxelGrid>("map", workspace.box, workspace.resolution_m);
-  buffers_.emplace<TargetSet>("targets");
-  buffers_.emplace<MeshResult>("mesh");
-  std::vector<Stage*> registration{&ingest_, &register_};
-  std::set<std::string> update_inputs{"scan", "registration"};
-  if (refine_poses) {
-    registration.push_back(&refine_);
-    update_inputs = {"scan", "refined", "scan_poses"};
-  }
-  register_graph_ = std::make_unique<StageGraph>(std::move(registration),
-                                                 std::set<std::string>{"scan", "model"});
-  update_graph_ = std::make_unique<StageGraph>(
-      std::vector<Stage*>{&map_update_, &integrate_, &targets_}, std::move(update_inputs));
+  buffers_->emplace<ScanRegistration>("registration");
+  buffers_->emplace<ScanRegistration>("refined");
+  buffers_->emplace<ScanPoses>("scan_poses");
+  buffers_->emplace<PointSet>("registered_points");
+  buffers_->emplace<VoxelGrid>("map", workspace.box, workspace.resolution_m);
+  buffers_->emplace<TargetSet>("targets");
+  buffers_->emplace<MeshResult>("mesh");
+  const std::vector<std::string> carried = carried_buffers();
+  graph_ = std::make_unique<StageGraph>(stages(),
+                                        std::set<std::string>(carried.begin(), carried.end()));
   mesh_graph_ = std::make_unique<StageGraph>(std::vector<Stage*>{&mesh_},
                                              std::set<std::string>{"model"});
 }
 
+std::vector<Stage*> Perception::stages() {
+  // In program order: registration reads the model as it was before this scan (integrate,
+  // later, waits for it); the map update and the integration both need only the registered
+  // pose and run side by side.
+  std::vector<Stage*> out{&ingest_, &register_};
+  if (refine_poses_) out.push_back(&refine_);
+  out.insert(out.end(), {&map_update_, &integrate_, &targets_});
+  return out;
+}
+
 PerceptionStep Perception::add(const Scan& scan) {
-  buffers_.get<Scan>("scan") = scan;
+  if (!scheduler_) scheduler_ = std::make_unique<Scheduler>(parallelism_);
+  buffers_->get<Scan>("scan") = scan;
   PerceptionStep step;
-  step.runs.push_back(scheduler_.run(*register_graph_, buffers_));
-  step.registration = buffers_.get<ScanRegistration>("registration").result;
-  step.runs.push_back(scheduler_.run(*update_graph_, buffers_));
+  step.run = scheduler_->run(*graph_, *buffers_);
+  step.registration = registration();
   return step;
 }
 
-void Perception::describe(const PerceptionStep& step, ScanRecord* record) const {
-  record->registration = to_string(step.registration.status);
+void Perception::describe(ScanRecord* record) const {
+  record->registration = to_string(registration().status);
   record->model_X_WS = registered_X_WS();
   record->targets = static_cast<int>(targets().size());
   record->model_points = static_cast<int>(model().size());
@@ -94,7 +98,7 @@ std::size_t Perception::assume_body_free(const RobotConfig& robot, const Pose& X
   std::size_t changed = 0;
   for (const JointVector& q : q_rad) {
     arm_capsules(robot, X_FS, q, capsules.data());
-    changed += free_body_region(&buffers_.get<VoxelGrid>("map"), capsules.data(), margin_m);
+    changed += free_body_region(&buffers_->get<VoxelGrid>("map"), capsules.data(), margin_m);
   }
   return changed;
 }
@@ -103,33 +107,13 @@ std::size_t Perception::assume_free(
     const std::vector<std::array<Capsule, kNumArmCapsules>>& bodies, double margin_m) {
   std::size_t changed = 0;
   for (const auto& body : bodies)
-    changed += free_body_region(&buffers_.get<VoxelGrid>("map"), body.data(), margin_m);
+    changed += free_body_region(&buffers_->get<VoxelGrid>("map"), body.data(), margin_m);
   return changed;
 }
 
-std::size_t Perception::count_attempts(const Pose& X_WS, int scan_index) {
-  TargetSet& targets = buffers_.get<TargetSet>("targets");
-  const Eigen::Vector3d origin_W = X_WS.translation();
-  const Eigen::Vector3d axis_W = X_WS.linear().col(2);
-  const double cos_half_fov = std::cos(0.5 * scanner_.fov_rad);
-  const double cos_breakdown = std::cos(scanner_.breakdown_angle_rad);
-  std::size_t counted = 0;
-  for (std::size_t i = 0; i < targets.size(); ++i) {
-    if (targets.scan_index()[i] == scan_index) continue;
-    const auto c = static_cast<Eigen::Index>(i);
-    const Eigen::Vector3d to_target = targets.position_W().col(c).cast<double>() - origin_W;
-    const double range = to_target.norm();
-    if (!(range >= scanner_.min_range_m && range <= scanner_.max_range_m)) continue;
-    const Eigen::Vector3d ray = to_target / range;
-    if (ray.dot(axis_W) < cos_half_fov) continue;
-    if (-ray.dot(targets.normal_W().col(c).cast<double>()) < cos_breakdown) continue;
-    std::uint8_t& attempts = targets.mutable_attempts()[i];
-    if (attempts < 255) ++attempts;
-    ++counted;
-  }
-  return counted;
+RunResult Perception::mesh() {
+  if (!scheduler_) scheduler_ = std::make_unique<Scheduler>(parallelism_);
+  return scheduler_->run(*mesh_graph_, *buffers_);
 }
-
-RunResult Perception::mesh() { return scheduler_.run(*mesh_graph_, buffers_); }
 
 }  // namespace insitu

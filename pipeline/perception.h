@@ -3,11 +3,10 @@
 /// Perception: what every scan goes through, in `scan` and in `process` alike, so a dataset
 /// recorded by `scan` and re-played by `process` gives the same model.
 ///
-/// Per scan, two DAG runs (the second needs the registered pose, and registration needs the
-/// model as it was before this scan):
-///   1. ingest -> register                         (inputs: scan, model)
-///   2. map_update, integrate -> targets           (inputs: scan, registration)
-/// and, when asked, mesh (input: model).
+/// Per scan, one DAG run (input: scan; the model, map and targets carried from scan to scan):
+///   ingest -> register [-> refine] -> (map_update || integrate) -> targets
+/// Registration reads the model as it was before this scan; integrate updates it afterwards.
+/// And, when asked, mesh (input: model).
 
 #include <array>
 #include <memory>
@@ -39,7 +38,7 @@ namespace insitu {
 /// What the perception of one scan did.
 struct PerceptionStep {
   RegisterResult registration;
-  std::vector<RunResult> runs;  ///< the DAG runs, for stage_ms and the trace
+  RunResult run;  ///< the DAG run, for stage_ms and the trace
 };
 
 /// The registration config Perception uses: RegisterConfig's defaults, with the largest trusted
@@ -58,14 +57,25 @@ class Perception {
   /// `refine_poses` adds the multi-view refinement (stage "refine", stages/multiview_refine.h)
   /// after registration: every scan's pose is re-estimated with all the others after each
   /// scan, and the model is integrated again when earlier poses move.
+  /// `buffers`, when given, is the store of a larger graph the perception stages are part of
+  /// (pipeline/scan_loop.h; it must outlive this); otherwise Perception keeps its own.
   Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
              const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism,
-             std::optional<PoseSigma> pose_sigma = std::nullopt, bool refine_poses = false);
+             std::optional<PoseSigma> pose_sigma = std::nullopt, bool refine_poses = false,
+             BufferStore* buffers = nullptr);
 
-  /// Registers `scan` to the model, then updates the map, the model and the targets.
+  /// The perception stages, in program order (the file comment); they read "scan".
+  std::vector<Stage*> stages();
+  /// What they read from before a scan (graph inputs): the scan, and the model and targets
+  /// carried from scan to scan.
+  static std::vector<std::string> carried_buffers() { return {"scan", "model", "targets"}; }
+
+  /// Registers `scan` to the model, then updates the map, the model and the targets: one run of
+  /// stages() on this perception's own scheduler.
   PerceptionStep add(const Scan& scan);
-  /// Fills a scan's report entry from the last add(): registration status, targets, model size.
-  void describe(const PerceptionStep& step, ScanRecord* record) const;
+  /// Fills a scan's report entry from the last scan perceived: registration status, targets,
+  /// model size.
+  void describe(ScanRecord* record) const;
   /// Marks the unknown voxels the arm's body meets at each of q_rad (capsules inflated by margin_m) as
   /// free: the paper's small initial free region around the home configuration (section 4.3),
   /// true because the arm stands there. Returns how many voxels changed.
@@ -75,32 +85,32 @@ class Perception {
   /// capsule with radius + margin < 0 is empty).
   std::size_t assume_free(const std::vector<std::array<Capsule, kNumArmCapsules>>& bodies,
                           double margin_m);
-  /// After a modeling scan from X_WS: every target still in the set that lies in the scanner's
-  /// field-of-view cone, within its range and facing it within the breakdown angle has one
-  /// more attempt (TargetSet::attempts): the view was meant to see it, and it is still there.
-  /// The targets that scan `scan_index` made itself are left out. Returns how many targets
-  /// that concerned.
-  std::size_t count_attempts(const Pose& X_WS, int scan_index);
-  /// Meshes the current model (the "mesh" stage).
+  /// Meshes the current model (the "mesh" stage), on this perception's own scheduler.
   RunResult mesh();
+  /// The "mesh" stage (reads model, writes mesh), for a larger graph's store.
+  Stage& mesh_stage() { return mesh_; }
 
-  const PointSet& model() const { return buffers_.get<PointSet>("model"); }
-  const VoxelGrid& map() const { return buffers_.get<VoxelGrid>("map"); }
-  const TargetSet& targets() const { return buffers_.get<TargetSet>("targets"); }
-  const MeshResult& mesh_result() const { return buffers_.get<MeshResult>("mesh"); }
+  const PointSet& model() const { return buffers_->get<PointSet>("model"); }
+  const VoxelGrid& map() const { return buffers_->get<VoxelGrid>("map"); }
+  const TargetSet& targets() const { return buffers_->get<TargetSet>("targets"); }
+  const MeshResult& mesh_result() const { return buffers_->get<MeshResult>("mesh"); }
+  /// The last scan's registration result.
+  const RegisterResult& registration() const {
+    return buffers_->get<ScanRegistration>("registration").result;
+  }
   /// Sets each record's model_X_WS to the pose its scan's points now have in the model (the
   /// multi-view refinement moves earlier scans; without it nothing changes).
   void update_model_poses(std::vector<ScanRecord>* records) const;
   /// The scanner pose registration settled on for the last scan.
   const Pose& registered_X_WS() const {
-    return buffers_.get<ScanRegistration>(refine_poses_ ? "refined" : "registration").X_WS;
+    return buffers_->get<ScanRegistration>(refine_poses_ ? "refined" : "registration").X_WS;
   }
   /// The multi-view refinement's views: the scans that saw the object, with their poses as
   /// refined after the last scan. Empty unless refine_poses.
   const MultiViewRefinement& views() const { return refine_.refinement(); }
 
  private:
-  ScannerConfig scanner_;
+  Parallelism parallelism_;
   bool refine_poses_;
   IngestStage ingest_;
   RegisterStage register_;
@@ -109,11 +119,11 @@ class Perception {
   RefineStage refine_;
   TargetStage targets_;
   MeshStage mesh_;
-  BufferStore buffers_;
-  std::unique_ptr<StageGraph> register_graph_;
-  std::unique_ptr<StageGraph> update_graph_;
+  BufferStore own_buffers_;
+  BufferStore* buffers_;
+  std::unique_ptr<StageGraph> graph_;
   std::unique_ptr<StageGraph> mesh_graph_;
-  Scheduler scheduler_;
+  std::unique_ptr<Scheduler> scheduler_;  ///< made on first use
 };
 
 }  // namespace insitu

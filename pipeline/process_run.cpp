@@ -6,12 +6,11 @@
 
 #include "pipeline/perception.h"
 #include "pipeline/progress.h"
-#include "pipeline/report_html.h"
 #include "pipeline/resume.h"
+#include "pipeline/run_outputs.h"
 #include "pipeline/trace.h"
 #include "schemas/dataset.h"
 #include "schemas/error.h"
-#include "schemas/mesh_io.h"
 
 namespace insitu {
 
@@ -47,9 +46,8 @@ RunReport run_process(const ProcessOptions& options) {
     record.path_length_rad = entry.origin.path_length_rad.value_or(0.0);
     record.joint_rad = scan.joint_rad;
     record.X_WS = scan.X_WS;
-    perception.describe(step, &record);
-    for (const RunResult& run : step.runs)
-      trace.add_run(run, scan.index, to_string(record.kind), record.stage_ms);
+    perception.describe(&record);
+    trace.add_run(step.run, scan.index, to_string(record.kind), record.stage_ms);
     ProgressState state;
     state.iteration = scan.index;
     state.iterations = static_cast<int>(scans.size());
@@ -62,23 +60,11 @@ RunReport run_process(const ProcessOptions& options) {
   }
   // The mesh is made once, after the last scan, and its time counted in that scan's entry.
   progress.finish();
-  std::map<std::string, double> mesh_ms;
-  trace.add_run(perception.mesh(), std::max(0, trace.last_iteration()), "final",
-                report.scans.empty() ? mesh_ms : report.scans.back().stage_ms);
-
+  const RunResult meshed = perception.mesh();
   report.termination = Termination::kMaxScans;
   report.termination_detail = "every scan of the dataset was processed";
-  write_ply_points(options.out_dir / "model.ply", perception.model());
-  write_ply_mesh(options.out_dir / "mesh.ply", perception.mesh_result().mesh);
-  write_octomap_bt(perception.map(), options.out_dir / "workspace.bt");
-  trace.write(options.out_dir / "trace.json");
-  perception.update_model_poses(&report.scans);
-  report.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  write_report(options.out_dir / "report.json", report);
-  write_report_html(options.out_dir / "report.html",
-                    {.report = &report, .model = &perception.model(), .map = &perception.map(),
-                     .object_bbox = dataset.object_bbox, .parallelism = Parallelism{options.threads}});
+  write_run_outputs(options.out_dir, perception, meshed, started, trace, report,
+                    {.object_bbox = dataset.object_bbox, .parallelism = Parallelism{options.threads}});
   return report;
 }
 

@@ -80,9 +80,8 @@ ScanKind recorded_kind(const DatasetScan& scan, std::size_t index) {
   return index == 0 ? ScanKind::kInitial : ScanKind::kExploration;
 }
 
-bool replay_recorded_scans(const Dataset& dataset, Perception& perception, Planning& planning,
-                           ModelEvaluator* evaluator, EmptyScanWatch& empty, TraceRecorder& trace,
-                           RunReport& report) {
+bool replay_recorded_scans(const Dataset& dataset, ScanLoop& loop, ModelEvaluator* evaluator,
+                           EmptyScanWatch& empty, TraceRecorder& trace, RunReport& report) {
   bool stopped = false;
   for (std::size_t i = 0; i < dataset.scans.size(); ++i) {
     const DatasetScan& recorded = dataset.scans[i];
@@ -93,18 +92,13 @@ bool replay_recorded_scans(const Dataset& dataset, Perception& perception, Plann
     entry.joint_rad = scan.joint_rad;
     entry.X_WS = scan.X_WS;
     entry.path_length_rad = recorded.origin.path_length_rad.value_or(0.0);
-    const char* phase = "replay";
-    const PerceptionStep step = perception.add(scan);
-    for (const RunResult& run : step.runs) trace.add_run(run, entry.index, phase, entry.stage_ms);
-    perception.describe(step, &entry);
-    // As the live loop did after this scan (pipeline/scan_run.cpp).
-    if (entry.kind == ScanKind::kModeling) {
-      perception.count_attempts(scan.X_WS, entry.index);
-      if (recorded.origin.view_flat_index &&
-          *recorded.origin.view_flat_index < planning.view_space().size())
-        planning.visited(static_cast<std::size_t>(*recorded.origin.view_flat_index));
-    }
-    if (evaluator) entry.coverage = evaluator->evaluate(perception.model()).coverage;
+    // As the live loop did after this scan: a modeling scan's targets get their attempt and
+    // its viewpoint is visited (stages/attempts.h); a dataset without kinds counts none.
+    ScanOrigin origin = recorded.origin;
+    origin.kind = to_string(entry.kind);
+    trace.add_run(loop.replay(scan, origin), entry.index, "replay", entry.stage_ms);
+    loop.perception().describe(&entry);
+    if (evaluator) entry.coverage = evaluator->evaluate(loop.perception().model()).coverage;
     stopped = false;
     if (std::optional<FaultRecord> fault = empty.observe(scan.image, entry.index)) {
       stopped = fault->action == "stopped";

@@ -18,8 +18,7 @@
 #include <optional>
 
 #include "pipeline/faults.h"
-#include "pipeline/perception.h"
-#include "pipeline/planning.h"
+#include "pipeline/scan_loop.h"
 #include "pipeline/report.h"
 #include "pipeline/sim/evaluate.h"
 #include "pipeline/trace.h"
@@ -46,16 +45,16 @@ std::size_t remove_stale_temporaries(const std::filesystem::path& dir);
 /// scan 0 and kExploration after it (no attempts counted, no viewpoint marked visited).
 ScanKind recorded_kind(const DatasetScan& scan, std::size_t index);
 
-/// Re-processes every scan of `dataset` through `perception` as the live loop did, restores
-/// `planning`'s visited viewpoints and the targets' attempts, and appends one report entry per
-/// scan (with coverage when `evaluator` is given) and the faults `empty` finds to `report`.
-/// The report entries carry what the dataset records (kind, joints, pose, path length) and what
-/// perception gives; view_votes and exploration_gain are not recorded and stay absent.
+/// Re-processes every scan of `dataset` through the loop's perception and attempts stages
+/// (ScanLoop::replay) as the live loop did, which restores the visited viewpoints and the
+/// targets' attempts, and appends one report entry per scan (with coverage when `evaluator` is
+/// given) and the faults `empty` finds to `report`. The report entries carry what the dataset
+/// records (kind, joints, pose, path length) and what perception gives; view_votes and
+/// exploration_gain are not recorded and stay absent.
 /// Returns true when the empty-scan rule stopped the run at the last recorded scan (the killed
 /// run ended there, or would have).
 /// @throws InputError for an unreadable PNG (as read_scan()).
-bool replay_recorded_scans(const Dataset& dataset, Perception& perception, Planning& planning,
-                           ModelEvaluator* evaluator, EmptyScanWatch& empty, TraceRecorder& trace,
-                           RunReport& report);
+bool replay_recorded_scans(const Dataset& dataset, ScanLoop& loop, ModelEvaluator* evaluator,
+                           EmptyScanWatch& empty, TraceRecorder& trace, RunReport& report);
 
 }  // namespace insitu

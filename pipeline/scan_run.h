@@ -28,6 +28,8 @@ struct ScanOptions {
   double second_tier_fraction = 0.03;
   std::uint64_t seed = 1;
   int threads = 2;
+  /// --serial-stages: the iteration's scheduler runs one stage at a time (ScanLoopConfig).
+  bool serial_stages = false;
   bool quiet = false;
   /// --executor: a driver command (run with /bin/sh -c, pipeline/external_executor.h) that
   /// moves the arm and takes the scans; empty: the built-in simulator.

@@ -1,6 +1,9 @@
 #include "stages/executor_stages.h"
 
+#include <cmath>
 #include <stdexcept>
+
+#include "schemas/dataset.h"
 
 namespace insitu {
 
@@ -15,12 +18,28 @@ void MoveStage::run(BufferStore& buffers) {
   motion = executor_->move(path.waypoints_rad);
 }
 
+bool within_tolerance(const JointVector& expected_rad, const JointVector& reported_rad,
+                      double tolerance_rad) {
+  for (std::size_t j = 0; j < expected_rad.size(); ++j)
+    if (!(std::abs(expected_rad[j] - reported_rad[j]) <= tolerance_rad)) return false;
+  return true;
+}
+
+bool ScanStage::should_run(const BufferStore& buffers) const {
+  const MotionResult& motion = buffers.get<MotionResult>("motion");
+  const PlannedPath& path = buffers.get<PlannedPath>("path");
+  return motion && (path.waypoints_rad.empty() ||
+                    within_tolerance(path.waypoints_rad.back(), motion.reported_rad, tolerance_rad_));
+}
+
 void ScanStage::run(BufferStore& buffers) {
   const MotionResult& motion = buffers.get<MotionResult>("motion");
   // Planning from a pose the arm did not reach would corrupt the map: the loop must handle a
   // failed motion before it asks for a scan.
   if (!motion) throw std::runtime_error("no scan after a failed motion: " + motion.message);
-  buffers.get<Scan>("scan") = executor_->scan(next_index_++);
+  Scan& taken = buffers.get<Scan>("taken");
+  taken = executor_->scan(next_index_++);
+  buffers.get<Scan>("scan") = as_recorded(taken, range_scale_m_);
 }
 
 }  // namespace insitu

@@ -16,10 +16,17 @@ namespace insitu {
 /// the first the current reported one. Empty: stay where the arm is.
 struct PlannedPath {
   std::vector<JointVector> waypoints_rad;
+  /// No view to go to: the arm neither moves nor scans in this iteration.
+  bool stop = false;
 };
 
+/// Whether `reported_rad` is within `tolerance_rad` of `expected_rad` on every joint (NaN is
+/// beyond any tolerance).
+bool within_tolerance(const JointVector& expected_rad, const JointVector& reported_rad,
+                      double tolerance_rad);
+
 /// @system MoveStage
-/// reads:  "path"   (PlannedPath)
+/// reads:  "path"   (PlannedPath; skipped when it says stop)
 /// writes: "motion" (MotionResult)
 class MoveStage final : public Stage {
  public:
@@ -27,6 +34,9 @@ class MoveStage final : public Stage {
   std::string name() const override { return "move"; }
   std::vector<std::string> reads() const override { return {"path"}; }
   std::vector<std::string> writes() const override { return {"motion"}; }
+  bool should_run(const BufferStore& buffers) const override {
+    return !buffers.get<PlannedPath>("path").stop;
+  }
   void run(BufferStore& buffers) override;
 
  private:
@@ -34,20 +44,31 @@ class MoveStage final : public Stage {
 };
 
 /// @system ScanStage
-/// reads:  "motion" (MotionResult: a scan is taken only after a completed motion)
-/// writes: "scan"   (Scan), its index from the ScanStage's own counter
+/// reads:  "motion" (MotionResult), "path" (PlannedPath)
+/// writes: "taken"  (Scan: as the executor gave it), its index from the ScanStage's own counter
+///         "scan"   (Scan: the same as a dataset holds it, as_recorded() with `range_scale_m`,
+///                  which is what perception reads, so that `process` of the run's dataset
+///                  gives the same model)
+/// A scan is taken only after a completed motion that ended where the path does (within
+/// `tolerance_rad` on every joint): the stage is skipped otherwise, and the loop reports why.
 class ScanStage final : public Stage {
  public:
-  explicit ScanStage(Executor& executor, int first_index = 0)
-      : executor_(&executor), next_index_(first_index) {}
+  ScanStage(Executor& executor, int first_index, double tolerance_rad, double range_scale_m)
+      : executor_(&executor),
+        next_index_(first_index),
+        tolerance_rad_(tolerance_rad),
+        range_scale_m_(range_scale_m) {}
   std::string name() const override { return "scan"; }
-  std::vector<std::string> reads() const override { return {"motion"}; }
-  std::vector<std::string> writes() const override { return {"scan"}; }
+  std::vector<std::string> reads() const override { return {"motion", "path"}; }
+  std::vector<std::string> writes() const override { return {"taken", "scan"}; }
+  bool should_run(const BufferStore& buffers) const override;
   void run(BufferStore& buffers) override;
 
  private:
   Executor* executor_;
   int next_index_;
+  double tolerance_rad_;
+  double range_scale_m_;
 };
 
 }  // namespace insitu

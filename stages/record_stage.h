@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "schemas/dataset.h"
+#include "stages/executor.h"
 #include "stages/stage.h"
 
 namespace insitu {
@@ -16,18 +17,22 @@ struct RecordedScans {
 };
 
 /// @system RecordStage
-/// reads:  "scan"        (Scan)
+/// reads:  "taken"       (Scan: as the executor gave it)
 ///         "scan_origin" (ScanOrigin: why the scan was taken, stored beside it for --resume)
+///         "motion"      (MotionResult: the path length it records)
 /// writes: "recorded"    (RecordedScans)
-/// The dataset on disk is valid after every run() (DatasetWriter writes atomically).
+/// The dataset on disk is valid after every run() (DatasetWriter writes atomically). Nothing
+/// else reads what it writes in an iteration, so it runs beside the perception stages.
 class RecordStage final : public Stage {
  public:
   explicit RecordStage(DatasetWriter& writer) : writer_(&writer) {}
   std::string name() const override { return "record"; }
-  std::vector<std::string> reads() const override { return {"scan", "scan_origin"}; }
+  std::vector<std::string> reads() const override { return {"taken", "scan_origin", "motion"}; }
   std::vector<std::string> writes() const override { return {"recorded"}; }
   void run(BufferStore& buffers) override {
-    writer_->add(buffers.get<Scan>("scan"), buffers.get<ScanOrigin>("scan_origin"));
+    ScanOrigin origin = buffers.get<ScanOrigin>("scan_origin");
+    origin.path_length_rad = buffers.get<MotionResult>("motion").path_length_rad;
+    writer_->add(buffers.get<Scan>("taken"), origin);
     buffers.get<RecordedScans>("recorded").count = static_cast<int>(writer_->dataset().scans.size());
   }
 

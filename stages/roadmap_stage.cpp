@@ -164,9 +164,13 @@ std::vector<JointVector> RoadmapStage::local_samples(const JointVector& centre_r
 }
 
 void RoadmapStage::run(BufferStore& buffers) {
+  update_prm(buffers);
+  add_goals(buffers);
+}
+
+void RoadmapStage::update_prm(BufferStore& buffers) {
   const auto& map = buffers.get<VoxelGrid>("map");
   const auto& robot_state = buffers.get<RobotState>("robot_state");
-  const auto& view_configs = buffers.get<ViewConfigSet>("view_configs");
   auto& roadmap = buffers.get<Roadmap>("roadmap");
 
   if (!checker_ || checked_map_ != &map) {
@@ -194,9 +198,19 @@ void RoadmapStage::run(BufferStore& buffers) {
   } else {
     roadmap.last = roadmap.prm->update(*oracle_, parallelism_);
   }
-  SbicPrm& prm = *roadmap.prm;
   roadmap.oracle = oracle_.get();
   roadmap.phases.prm_ms = ms_since(t_prm);
+}
+
+void RoadmapStage::add_goals(BufferStore& buffers) {
+  const auto& robot_state = buffers.get<RobotState>("robot_state");
+  const auto& view_configs = buffers.get<ViewConfigSet>("view_configs");
+  auto& roadmap = buffers.get<Roadmap>("roadmap");
+  using Clock = std::chrono::steady_clock;
+  const auto ms_since = [](Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  };
+  SbicPrm& prm = *roadmap.prm;
   const Clock::time_point t_goals = Clock::now();
 
   // The robot stands on the node it last moved to; otherwise (the start, a failed motion) its

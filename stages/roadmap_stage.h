@@ -6,7 +6,7 @@
 /// free modeling view configurations become nodes ("if it finds one, q_vm is added to the
 /// roadmap", section 4.3), so that path_search is a pure query.
 ///
-/// @stage roadmap_update
+/// @stage roadmap_update (or its halves: roadmap_update, then roadmap_goals)
 ///   reads:  map (VoxelGrid), robot_state (RobotState), view_configs (ViewConfigSet)
 ///   writes: roadmap (Roadmap)
 
@@ -109,6 +109,9 @@ struct RoadmapStageConfig {
   double bridge_sigma_rad = 0.17;
 };
 
+/// The whole update as one stage: update_prm(), then add_goals(). An iteration's graph runs the
+/// two halves as two stages (prm_stage(), goals_stage()), so that SBIC-PRM's update, which
+/// needs only the map, runs beside the NBV vote, which needs only the targets.
 class RoadmapStage final : public Stage {
  public:
   RoadmapStage(const RobotConfig& robot, const Pose& X_FS, RoadmapStageConfig config,
@@ -119,6 +122,17 @@ class RoadmapStage final : public Stage {
   std::vector<std::string> reads() const override { return {"map", "robot_state", "view_configs"}; }
   std::vector<std::string> writes() const override { return {"roadmap"}; }
   void run(BufferStore& buffers) override;
+
+  /// SBIC-PRM's build (first call) or incremental update against the map: reads map,
+  /// robot_state (the first build's local samples); writes roadmap (prm, oracle,
+  /// phases.prm_ms, last).
+  void update_prm(BufferStore& buffers);
+  /// The robot's node, the free view configurations as nodes and the bridge samples toward
+  /// those not connected yet: reads roadmap, robot_state, view_configs; writes roadmap.
+  void add_goals(BufferStore& buffers);
+  /// update_prm() as the stage "roadmap_update" and add_goals() as "roadmap_goals".
+  Stage& prm_stage() { return prm_stage_; }
+  Stage& goals_stage() { return goals_stage_; }
 
   /// The oracle of the last run (valid while the map buffer lives), for path validation.
   const ConfigOracle* oracle() const { return oracle_.get(); }
@@ -136,6 +150,26 @@ class RoadmapStage final : public Stage {
   /// The map's states at the last run, to find the voxels that turned occupied since.
   std::vector<std::uint8_t> previous_states_;
   std::uint64_t runs_ = 0;
+
+  class Half final : public Stage {
+   public:
+    Half(RoadmapStage& owner, bool goals) : owner_(&owner), goals_(goals) {}
+    std::string name() const override { return goals_ ? "roadmap_goals" : "roadmap_update"; }
+    std::vector<std::string> reads() const override {
+      if (goals_) return {"roadmap", "robot_state", "view_configs"};
+      return {"map", "robot_state"};
+    }
+    std::vector<std::string> writes() const override { return {"roadmap"}; }
+    void run(BufferStore& buffers) override {
+      goals_ ? owner_->add_goals(buffers) : owner_->update_prm(buffers);
+    }
+
+   private:
+    RoadmapStage* owner_;
+    bool goals_;
+  };
+  Half prm_stage_{*this, false};
+  Half goals_stage_{*this, true};
 };
 
 }  // namespace insitu

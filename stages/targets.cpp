@@ -51,6 +51,7 @@ std::vector<std::string> TargetStage::reads() const {
   std::vector<std::string> r{names_.scan};
   if (!names_.registration.empty()) r.push_back(names_.registration);
   r.push_back(names_.model);
+  r.push_back(names_.targets);  // updated in place: the set of the scans before
   return r;
 }
 

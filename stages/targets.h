@@ -138,8 +138,8 @@ struct TargetStats {
 /// Why the workspace map is not read: the paper checks a target's voxel to tell whether it was
 /// scanned before, but a target lies within d_res (2 cm) of the seen surface, on the boundary of
 /// the free space its own scan carved, so its voxel at the map's 2 cm is free or occupied as
-/// soon as that scan is integrated (measured: 0 of 219 fresh targets of a box scan in an unknown
-/// voxel at 2 cm, 13 at 5 mm). Step 3's test at pixel resolution against the kept scans is the
+/// soon as that scan is integrated (at a much finer map a few fresh targets do fall in unknown
+/// voxels). Step 3's test at pixel resolution against the kept scans is the
 /// exact form of that check.
 ///
 /// Deterministic: the same scans give the same targets at any parallelism.threads.

@@ -1,8 +1,13 @@
 #include "stages/view_planner.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <stdexcept>
 #include <utility>
+
+#include "kernels/ur_kinematics.h"
+#include "kernels/view_configs.h"
+#include "schemas/error.h"
 
 #include "stages/random_planner.h"
 #include "stages/torabi_planner.h"
@@ -69,15 +74,44 @@ std::vector<Viewpoint> centre_facing_views(const ViewSpace& space,
   return views;
 }
 
-ViewPlannerStage::ViewPlannerStage(std::unique_ptr<ViewPlanner> planner)
-    : planner_(std::move(planner)) {
+ViewPlannerStage::ViewPlannerStage(std::unique_ptr<ViewPlanner> planner,
+                                   std::string targets_buffer)
+    : planner_(std::move(planner)), targets_buffer_(std::move(targets_buffer)) {
   if (!planner_) throw std::invalid_argument("ViewPlannerStage: no planner");
 }
 
 void ViewPlannerStage::run(BufferStore& buffers) {
-  planner_->rank(buffers.get<TargetSet>("targets"), buffers.get<VoxelGrid>("map"),
+  planner_->rank(buffers.get<TargetSet>(targets_buffer_), buffers.get<VoxelGrid>("map"),
                  buffers.get<VisitedViews>("visited_views").flat_indices,
                  &buffers.get<ViewCandidates>("views"));
+}
+
+std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough) {
+  const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
+  std::size_t found = 0;
+  for (const Viewpoint& v : centre_facing_views(space, {})) {
+    if (found >= enough) break;
+    if (view_configurations(scene.robot, scene.scanner.X_FS, v.position_W, v.axis_W, 8, 0, nullptr,
+                            nullptr) > 0)
+      ++found;
+  }
+  return found;
+}
+
+void require_object_in_reach(const Scene& scene) {
+  // Without the UR family's geometry there is no inverse kinematics to ask (the planners find no
+  // view configuration at all); such an arm is not judged here.
+  if (!has_ur_geometry(scene.robot.dh) || view_positions_in_reach(scene) > 0) return;
+  const ViewSpace space = ViewSpace::for_object(scene.object_bbox, scene.scanner);
+  char radii[64];
+  std::snprintf(radii, sizeof radii, "%.2f to %.2f m", space.radii_m().front(),
+                space.radii_m().back());
+  throw InputError(scene.file.string(), "/object_bbox",
+                   "out of the arm's reach: from none of the " +
+                       std::to_string(space.position_count()) +
+                       " view positions around it (spheres of " + radii +
+                       " about its centre) can the scanner look at its centre with the joints "
+                       "within their limits");
 }
 
 }  // namespace insitu

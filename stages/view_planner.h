@@ -25,6 +25,7 @@
 #include "kernels/parallel.h"
 #include "schemas/pose.h"
 #include "schemas/scanner_config.h"
+#include "schemas/scene.h"
 #include "schemas/target_set.h"
 #include "schemas/view_tensor.h"
 #include "schemas/voxel_grid.h"
@@ -80,13 +81,32 @@ ViewSpace view_space_for(const ViewPlannerSetup& setup);
 std::vector<Viewpoint> centre_facing_views(const ViewSpace& space,
                                            std::span<const std::size_t> visited);
 
+/// How many positions of the modeling view space around the object box (ViewSpace::for_object,
+/// the spheres the NBV planners use) the arm can put its scanner at, looking at the box's centre
+/// (centre_facing_views()): an inverse-kinematics solution within the joint limits for one of 8
+/// rolls (obstacles and the arm's own body are not considered). It stops counting at `enough`.
+/// 0 means the box is out of the arm's reach: no modeling view can ever be taken.
+std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough = 1);
+
+/// Bad input when view_positions_in_reach(scene) is 0 (`scan` and `compare` check it first), for
+/// an arm of the UR family (has_ur_geometry(); other DH tables have no inverse kinematics here
+/// and are not judged).
+/// @throws InputError(scene.file, "/object_bbox", "out of the arm's reach: ...").
+void require_object_in_reach(const Scene& scene);
+
 /// Runs a ViewPlanner as the stage "nbv".
+///   reads:  TARGETS (TargetSet: those to plan for; "targets" unless given), map (VoxelGrid),
+///           visited_views (VisitedViews)
+///   writes: views (ViewCandidates)
 class ViewPlannerStage final : public Stage {
  public:
-  explicit ViewPlannerStage(std::unique_ptr<ViewPlanner> planner);
+  explicit ViewPlannerStage(std::unique_ptr<ViewPlanner> planner,
+                            std::string targets_buffer = "targets");
 
   std::string name() const override { return "nbv"; }
-  std::vector<std::string> reads() const override { return {"targets", "map", "visited_views"}; }
+  std::vector<std::string> reads() const override {
+    return {targets_buffer_, "map", "visited_views"};
+  }
   std::vector<std::string> writes() const override { return {"views"}; }
   void run(BufferStore& buffers) override;
 
@@ -95,6 +115,7 @@ class ViewPlannerStage final : public Stage {
 
  private:
   std::unique_ptr<ViewPlanner> planner_;
+  std::string targets_buffer_;
 };
 
 }  // namespace insitu

@@ -70,6 +70,9 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1, 256));
   scan_cmd->add_flag("--quiet", scan.quiet, "No progress output");
+  scan_cmd->add_flag("--serial-stages", scan.serial_stages,
+                     "Run an iteration's stages one at a time (each still on --threads threads), "
+                     "not side by side where the data allow; the scans are the same");
   scan_cmd->add_option("--executor", scan.executor_command,
                        "Driver command (run with /bin/sh -c) that moves the arm and takes the "
                        "scans, speaking schemas/executor_protocol.schema.json on stdin/stdout; "

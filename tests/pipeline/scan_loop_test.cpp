@@ -212,29 +212,35 @@ TEST(ScanLoop, TheViewRuleFollowsItsOptions) {
   EXPECT_GT(modeling, 0);
 }
 
-TEST(ScanLoop, SameScansAtAnyThreadCount) {
-  std::string models[2];
-  nlohmann::json scans[2];
-  const int threads[2] = {1, 3};
-  for (int i = 0; i < 2; ++i) {
-    const fs::path out = fresh_dir("threads" + std::to_string(threads[i]));
+// The same scans at 1 and 3 threads, and with the iteration's stages run one at a time
+// (--serial-stages) instead of side by side.
+TEST(ScanLoop, SameScansAtAnyThreadCountAndStageOrder) {
+  std::string models[3];
+  nlohmann::json scans[3];
+  const int threads[3] = {1, 3, 3};
+  for (int i = 0; i < 3; ++i) {
+    const fs::path out = fresh_dir("threads" + std::to_string(i));
     ScanOptions options;
     options.scene_file = scene_file("mug");
     options.out_dir = out;
     options.max_scans = 10;
     options.threads = threads[i];
+    options.serial_stages = i == 2;
     options.quiet = true;
     run_scan(options);
     std::ifstream in(out / "model.ply", std::ios::binary);
     models[i].assign(std::istreambuf_iterator<char>(in), {});
     scans[i] = read_json(out / "report.json")["scans"];
   }
-  ASSERT_EQ(scans[0].size(), scans[1].size());
-  for (std::size_t k = 0; k < scans[0].size(); ++k) {
-    EXPECT_EQ(scans[0][k]["kind"], scans[1][k]["kind"]) << "scan " << k;
-    EXPECT_EQ(scans[0][k]["joint_deg"], scans[1][k]["joint_deg"]) << "scan " << k;
+  for (int i = 1; i < 3; ++i) {
+    SCOPED_TRACE(i == 1 ? "3 threads" : "3 threads, serial stages");
+    ASSERT_EQ(scans[0].size(), scans[i].size());
+    for (std::size_t k = 0; k < scans[0].size(); ++k) {
+      EXPECT_EQ(scans[0][k]["kind"], scans[i][k]["kind"]) << "scan " << k;
+      EXPECT_EQ(scans[0][k]["joint_deg"], scans[i][k]["joint_deg"]) << "scan " << k;
+    }
+    EXPECT_TRUE(models[0] == models[i]) << "model.ply differs from the 1-thread run's";
   }
-  EXPECT_TRUE(models[0] == models[1]) << "model.ply differs between 1 and 3 threads";
 }
 
 TEST(ScanLoop, ExternalExecutorDrivesTheLoop) {

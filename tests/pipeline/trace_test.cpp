@@ -241,7 +241,9 @@ TEST(TraceTest, ShortMugScanGivesAWellFormedTraceMatchingTheReport) {
   }
   EXPECT_TRUE(ms[0].count("register") && ms[1].count("nbv") && ms[2].count("mesh"));
   EXPECT_FALSE(ms[0].count("nbv"));  // the initial scan is not planned
-  EXPECT_TRUE(phases.count("initial") && phases.count("planning") && phases.count("final"));
+  // One graph per iteration: its planners, motion, scan and perception carry its kind.
+  EXPECT_TRUE(phases.count("initial") && phases.count("final"));
+  EXPECT_FALSE(phases.count("planning"));
   fs::remove_all(out);
 }
 

@@ -1,12 +1,11 @@
 // The path helpers of the planners: steps of at most the given size on every joint, checked by
-// an oracle, and the assumed free region's configurations around home.
+// an oracle.
 
 #include <cmath>
 #include <vector>
 
 #include <gtest/gtest.h>
 
-#include "pipeline/planning.h"
 #include "stages/path_search.h"
 
 namespace insitu {
@@ -71,23 +70,6 @@ TEST(PathFromRobot, StartsAtTheReportedConfigurationWithoutRepeats) {
   ASSERT_EQ(path.size(), 3u);
   EXPECT_EQ(path[0], reported);
   EXPECT_EQ(path_from_robot(nodes[0], nodes).size(), 2u);
-}
-
-TEST(HomeRegion, GridAroundHomeInsideTheLimits) {
-  RobotConfig robot;
-  ASSERT_TRUE(robot_preset("ur10e", &robot));
-  JointVector home = {0, -1.5, 3.1, 0, 0, 0};  // the elbow near its +180 degree limit
-  const auto configs = home_region_configs(robot, home, deg_to_rad(15.0), deg_to_rad(90.0));
-  EXPECT_EQ(configs.size(), 5u * 5 * 5 * 7 * 7 * 3);
-  for (const JointVector& q : configs) {
-    for (int j = 0; j < 6; ++j) {
-      EXPECT_GE(q[j], robot.joint_limits[j].lo_rad);
-      EXPECT_LE(q[j], robot.joint_limits[j].hi_rad);
-      const double half = (j == 3 || j == 4) ? deg_to_rad(90.0) : deg_to_rad(15.0);
-      EXPECT_LE(std::abs(q[j] - home[j]), half + 1e-12);
-    }
-  }
-  EXPECT_EQ(home_region_configs(robot, home, 0.0, 0.0).size(), 1u);
 }
 
 }  // namespace

@@ -393,7 +393,8 @@ TEST(TargetStage, RunReadsTheRegisteredScanAndTheModelAndWritesTheTargets) {
   buffers.emplace<TargetSet>("targets");
   TargetStage stage(rig.scene.scanner, rig.scene.object_bbox);
   EXPECT_EQ(stage.name(), "targets");
-  EXPECT_EQ(stage.reads(), (std::vector<std::string>{"scan", "registration", "model"}));
+  EXPECT_EQ(stage.reads(),
+            (std::vector<std::string>{"scan", "registration", "model", "targets"}));
   EXPECT_EQ(stage.writes(), (std::vector<std::string>{"targets"}));
   stage.run(buffers);
   const TargetSet& targets = buffers.get<TargetSet>("targets");

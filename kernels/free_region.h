@@ -1,0 +1,38 @@
+#pragma once
+/// @file
+/// The free space a run may assume before its first scan (Torabi & Gupta 2012, section 4.3:
+/// "a small initial free area around" the home configuration): where the arm's own body stands
+/// at home and near it, and the space beside its base that the arm needs to turn at all. Both
+/// are given as configurations or capsule sets; the caller marks the voxels they fill free
+/// (free_body_region(), kernels/arm_map_check.h).
+
+#include <array>
+#include <vector>
+
+#include "kernels/arm_geometry.h"
+#include "schemas/pose.h"
+#include "schemas/robot_config.h"
+
+namespace insitu {
+
+/// The configurations whose bodies make up the region around home: a grid over the box
+/// home +- arm_rad on joints 1-3 and 6 and home +- wrist_rad on joints 4 and 5, with five values
+/// on joints 1-3, seven on 4-5 and three on 6 (each grid holds its centre, so home is one of
+/// them), clamped to the joint limits; joint 1 varies fastest. In the workspace this is the
+/// arm's body near home plus a ball around the wrist, in which the scanner may turn to look
+/// around (the wrist links are short). Both half-widths <= 0 give home alone. Angles in radians.
+std::vector<JointVector> home_region_configs(const RobotConfig& robot, const JointVector& home_rad,
+                                             double arm_rad, double wrist_rad);
+
+/// The base region: the shoulder housing and the first `upper_arm_m` metres of the upper arm,
+/// swept over joint 1 at every 5 degrees of [0, 360) and over joint 2 at every 10 degrees of
+/// [-180, 180] within its limits, keeping only the poses that raise the upper arm from the
+/// shoulder (its direction has a non-negative component along the base's z axis: below it lies
+/// the base's support); the other joints at robot.home_rad. The capsules past the upper arm are
+/// made empty (radius -1000 m, so that radius + any margin is negative). One capsule set
+/// (kNumArmCapsules, ArmCapsule order, world frame) per kept pose, joint 1 outermost.
+std::vector<std::array<Capsule, kNumArmCapsules>> base_region_bodies(const RobotConfig& robot,
+                                                                     const Pose& X_FS,
+                                                                     double upper_arm_m);
+
+}  // namespace insitu

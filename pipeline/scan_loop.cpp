@@ -1,0 +1,70 @@
+#include "pipeline/scan_loop.h"
+
+#include <algorithm>
+#include <set>
+
+namespace insitu {
+namespace {
+
+std::set<std::string> inputs(std::initializer_list<std::vector<std::string>> lists) {
+  std::set<std::string> out;
+  for (const auto& list : lists) out.insert(list.begin(), list.end());
+  return out;
+}
+
+}  // namespace
+
+bool ran_stage(const RunResult& run, const std::string& name) {
+  return std::any_of(run.timings.begin(), run.timings.end(),
+                     [&](const StageTiming& t) { return t.name == name; });
+}
+
+ScanLoop::ScanLoop(const Scene& scene, Executor& executor, DatasetWriter& dataset,
+                   const ScanLoopConfig& config, Parallelism parallelism)
+    : perception_(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot, parallelism,
+                  config.pose_sigma, config.refine_poses, &buffers_),
+      planning_(scene, config.planning, parallelism),
+      move_(executor),
+      scan_(executor, config.first_index, config.tolerance_rad, dataset.dataset().range_scale_m),
+      record_(dataset),
+      attempts_(scene.scanner, AttemptsConfig{.max_attempts = config.planning.max_attempts,
+                                              .view_space_size = planning_.view_space().size()}),
+      scheduler_(config.serial_stages ? Parallelism{1} : parallelism) {
+  planning_.emplace_buffers(buffers_);
+  buffers_.emplace<MotionResult>("motion");
+  buffers_.emplace<Scan>("taken");
+  buffers_.emplace<RecordedScans>("recorded");
+
+  std::vector<Stage*> stages = planning_.stages();
+  stages.insert(stages.end(), {&move_, &scan_, &record_});
+  const std::vector<Stage*> perceive = perception_.stages();
+  stages.insert(stages.end(), perceive.begin(), perceive.end());
+  stages.push_back(&attempts_);
+  iteration_ = std::make_unique<StageGraph>(
+      std::move(stages), inputs({Planning::carried_buffers(), Perception::carried_buffers()}));
+
+  std::vector<Stage*> replayed = perception_.stages();
+  replayed.push_back(&attempts_);
+  replay_ = std::make_unique<StageGraph>(
+      std::move(replayed),
+      inputs({Perception::carried_buffers(), {"taken", "scan_origin", "visited_views"}}));
+  mesh_ = std::make_unique<StageGraph>(std::vector<Stage*>{&perception_.mesh_stage()},
+                                       std::set<std::string>{"model"});
+}
+
+RunResult ScanLoop::iterate(bool initial, const RobotState& robot) {
+  buffers_.get<IterationInput>("iteration").initial = initial;
+  buffers_.get<RobotState>("robot_state") = robot;
+  return scheduler_.run(*iteration_, buffers_);
+}
+
+RunResult ScanLoop::replay(const Scan& scan, const ScanOrigin& origin) {
+  buffers_.get<Scan>("scan") = scan;
+  buffers_.get<Scan>("taken") = scan;
+  buffers_.get<ScanOrigin>("scan_origin") = origin;
+  return scheduler_.run(*replay_, buffers_);
+}
+
+RunResult ScanLoop::mesh() { return scheduler_.run(*mesh_, buffers_); }
+
+}  // namespace insitu

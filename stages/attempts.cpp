@@ -1,0 +1,58 @@
+#include "stages/attempts.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "schemas/dataset.h"
+#include "schemas/scan.h"
+#include "stages/planning_buffers.h"
+
+namespace insitu {
+
+std::size_t count_attempts(const ScannerConfig& scanner, const Pose& X_WS, int scan_index,
+                           TargetSet* targets) {
+  const Eigen::Vector3d origin_W = X_WS.translation();
+  const Eigen::Vector3d axis_W = X_WS.linear().col(2);
+  const double cos_half_fov = std::cos(0.5 * scanner.fov_rad);
+  const double cos_breakdown = std::cos(scanner.breakdown_angle_rad);
+  std::size_t counted = 0;
+  for (std::size_t i = 0; i < targets->size(); ++i) {
+    if (targets->scan_index()[i] == scan_index) continue;
+    const auto c = static_cast<Eigen::Index>(i);
+    const Eigen::Vector3d to_target = targets->position_W().col(c).cast<double>() - origin_W;
+    const double range = to_target.norm();
+    if (!(range >= scanner.min_range_m && range <= scanner.max_range_m)) continue;
+    const Eigen::Vector3d ray = to_target / range;
+    if (ray.dot(axis_W) < cos_half_fov) continue;
+    if (-ray.dot(targets->normal_W().col(c).cast<double>()) < cos_breakdown) continue;
+    std::uint8_t& attempts = targets->mutable_attempts()[i];
+    if (attempts < 255) ++attempts;
+    ++counted;
+  }
+  return counted;
+}
+
+TargetSet active_targets(const TargetSet& all, int max_attempts) {
+  TargetSet out = all;
+  std::vector<std::uint8_t> keep(all.size());
+  for (std::size_t i = 0; i < all.size(); ++i) keep[i] = all.attempts()[i] < max_attempts ? 1 : 0;
+  out.keep_if(keep);
+  return out;
+}
+
+void AttemptsStage::run(BufferStore& buffers) {
+  const Scan& scan = buffers.get<Scan>("taken");
+  const ScanOrigin& origin = buffers.get<ScanOrigin>("scan_origin");
+  TargetSet& targets = buffers.get<TargetSet>("targets");
+  if (origin.kind == "modeling") {
+    count_attempts(scanner_, scan.X_WS, scan.index, &targets);
+    if (origin.view_flat_index && *origin.view_flat_index < config_.view_space_size) {
+      auto& visited = buffers.get<VisitedViews>("visited_views").flat_indices;
+      const auto flat = static_cast<std::size_t>(*origin.view_flat_index);
+      visited.insert(std::upper_bound(visited.begin(), visited.end(), flat), flat);
+    }
+  }
+  buffers.get<TargetSet>("active_targets") = active_targets(targets, config_.max_attempts);
+}
+
+}  // namespace insitu
