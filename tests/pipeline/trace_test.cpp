@@ -246,7 +246,9 @@ TEST(TraceTest, ShortMugScanGivesAWellFormedTraceMatchingTheReport) {
   // Every stage the run had is one of stages/stage_names.h (report.json's stage_ms keys).
   for (const auto& [iteration, stages] : ms)
     for (const auto& [name, value] : stages) EXPECT_NE(find_stage(name), nullptr) << name;
-  EXPECT_TRUE(phases.count("initial") && phases.count("planning") && phases.count("final"));
+  // One graph per iteration: its planners, motion, scan and perception carry its kind.
+  EXPECT_TRUE(phases.count("initial") && phases.count("final"));
+  EXPECT_FALSE(phases.count("planning"));
   fs::remove_all(out);
 }
 
