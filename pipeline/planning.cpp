@@ -36,10 +36,10 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
                                               .parallelism = parallelism,
                                               .seed = config.seed}),
            "active_targets"),
-      planned_nbv_("nbv", nbv_, {"iteration"}, planned),
+      planned_nbv_(stage_name::kNbv, nbv_, {"iteration"}, planned),
       view_configs_(scene.robot, scene.scanner.X_FS, config_.view_configs, parallelism),
       roadmap_(scene.robot, scene.scanner.X_FS, config_.roadmap, parallelism),
-      planned_roadmap_("roadmap_update", roadmap_.prm_stage(), {"iteration"}, planned),
+      planned_roadmap_(stage_name::kRoadmapUpdate, roadmap_.prm_stage(), {"iteration"}, planned),
       path_search_(config.path_search),
       explore_(scene.robot, scene.scanner, config_.explore, parallelism),
       second_tier_(nbv_, SecondTierConfig{.min_fraction = config.fallback_min_fraction,
@@ -47,10 +47,10 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
                                           .max_candidates = config.fallback_max_candidates}),
       fallback_view_configs_(scene.robot, scene.scanner.X_FS, fallback_view_configs(config_),
                              parallelism),
-      second_view_configs_("second_tier_view_configs", fallback_view_configs_, {"second_tier"},
+      second_view_configs_(stage_name::kSecondTierViewConfigs, fallback_view_configs_, {"second_tier"},
                            second_tier_active),
-      second_roadmap_("second_tier_roadmap_update", roadmap_, {"second_tier"}, second_tier_active),
-      second_path_search_("second_tier_path_search", path_search_, {"second_tier"},
+      second_roadmap_(stage_name::kSecondTierRoadmapUpdate, roadmap_, {"second_tier"}, second_tier_active),
+      second_path_search_(stage_name::kSecondTierPathSearch, path_search_, {"second_tier"},
                           second_tier_active) {}
 
 void Planning::emplace_buffers(BufferStore& buffers) const {

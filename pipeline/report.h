@@ -103,11 +103,13 @@ struct RunReport {
   SafetyReport safety;
   int checked_configurations = 0;   ///< how many configurations the safety figures rest on
   double wall_s = 0.0;
-  /// Per-iteration compute (every stage but scan, move and record), ms, one entry per iteration
-  /// that planned (for the report's compute summary).
+  /// Per-iteration compute, ms: the iteration's wall time but for its scan and move stages (a
+  /// replayed scan: the sum of its re-processing stages' times); one entry per iteration, for
+  /// the report's compute summary.
   std::vector<double> compute_ms;
-  /// The roadmap_update stage's wall time, ms, one entry per planning iteration: the first is
-  /// the roadmap's build, the rest its incremental updates (each with the goal nodes and bridge
+  /// The roadmap's wall time, ms, one entry per planning iteration: its stages roadmap_update,
+  /// roadmap_goals and (when it ran) second_tier_roadmap_update together. The first is the
+  /// roadmap's build, the rest its incremental updates (each with the goal nodes and bridge
   /// samples of its iteration). Summarised in totals.roadmap.
   std::vector<double> roadmap_ms;
   /// The same iterations' split of that time (the first: the build).

@@ -21,6 +21,7 @@
 #include "schemas/error.h"
 #include "schemas/scene.h"
 #include "stages/path_search.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 namespace {
@@ -115,11 +116,19 @@ ScanRecord::PoseError relative_pose_error(const Pose& X_used, const Pose& X_true
   return {(relative * c_W - c_W).norm(), Eigen::AngleAxisd(relative.linear()).angle()};
 }
 
-double compute_ms(const std::map<std::string, double>& stage_ms) {
-  double total = 0;
-  for (const auto& [name, ms] : stage_ms)
-    if (name != "scan" && name != "move") total += ms;
-  return total;
+/// An iteration's compute, ms: the wall time of its run but for the robot's own (the motion
+/// and the scan, which nothing runs beside). Its stages overlap where the data allow, so this
+/// is less than the sum of their stage_ms.
+double compute_wall_ms(const RunResult& run) {
+  if (run.timings.empty()) return 0.0;
+  double start_ms = run.timings.front().start_ms, end_ms = run.timings.front().end_ms;
+  double robot_ms = 0.0;
+  for (const StageTiming& t : run.timings) {
+    start_ms = std::min(start_ms, t.start_ms);
+    end_ms = std::max(end_ms, t.end_ms);
+    if (!is_compute_stage(t.name)) robot_ms += t.wall_ms;
+  }
+  return end_ms - start_ms - robot_ms;
 }
 
 /// Where the simulator knows the truth: each scan's pose errors, relative to the initial scan
@@ -328,7 +337,7 @@ void ScanRun::start() {
     report_.resumed_scans = recorded_scans_;
     // Their compute is that of the re-processing (no planning was redone for them).
     for (const ScanRecord& replayed : report_.scans)
-      report_.compute_ms.push_back(compute_ms(replayed.stage_ms));
+      report_.compute_ms.push_back(iteration_compute_ms(replayed.stage_ms));
     progress_.step(progress_state(recorded_scans_ - 1, "resumed", report_.scans.back().targets,
                                   "resumed after " + std::to_string(recorded_scans_) +
                                       " recorded scan(s)"));
@@ -338,7 +347,7 @@ void ScanRun::start() {
   // The initial scan, at the home configuration (an empty path: the arm does not move).
   const RunResult run = loop_->iterate(/*initial=*/true, robot_);
   report_.scans.push_back(*take_entry(run, ScanKind::kInitial));
-  report_.compute_ms.push_back(compute_ms(report_.scans.back().stage_ms));
+  report_.compute_ms.push_back(compute_wall_ms(run));
   progress_.step(progress_state(0, "initial", report_.scans.back().targets,
                                 "the initial scan, at the home configuration"));
 }
@@ -372,11 +381,11 @@ bool ScanRun::next() {
   progress_.status(progress_state(iteration, "planning", targets, ""));
   const RunResult run = loop_->iterate(/*initial=*/false, robot_);
   const NextView& next = loop_->next_view();
-  if (ran_stage(run, "roadmap_update")) {
+  if (ran_stage(run, stage_name::kRoadmapUpdate)) {
     double roadmap_ms = 0;
     for (const StageTiming& t : run.timings)
-      if (t.name == "roadmap_update" || t.name == "roadmap_goals" ||
-          t.name == "second_tier_roadmap_update")
+      if (t.name == stage_name::kRoadmapUpdate || t.name == stage_name::kRoadmapGoals ||
+          t.name == stage_name::kSecondTierRoadmapUpdate)
         roadmap_ms += t.wall_ms;
     report_.roadmap_ms.push_back(roadmap_ms);
     report_.roadmap_phases.push_back(loop_->roadmap().phases);
@@ -414,7 +423,7 @@ bool ScanRun::next() {
   }
   // The robot now stands on the goal node (within its joint noise).
   robot_.node = next.plan.goal_node;
-  report_.compute_ms.push_back(compute_ms(entry.stage_ms));
+  report_.compute_ms.push_back(compute_wall_ms(run));
   report_.scans.push_back(std::move(entry));
   progress_.step(progress_state(iteration, to_string(report_.scans.back().kind),
                                 report_.scans.back().targets, next.plan.detail));

@@ -21,6 +21,7 @@
 #include "schemas/scanner_config.h"
 #include "schemas/target_set.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -49,7 +50,7 @@ class AttemptsStage final : public Stage {
   AttemptsStage(const ScannerConfig& scanner, AttemptsConfig config)
       : scanner_(scanner), config_(config) {}
 
-  std::string name() const override { return "attempts"; }
+  std::string name() const override { return stage_name::kAttempts; }
   std::vector<std::string> reads() const override {
     return {"taken", "scan_origin", "targets", "visited_views"};
   }

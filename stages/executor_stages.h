@@ -9,6 +9,7 @@
 
 #include "stages/executor.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -31,7 +32,7 @@ bool within_tolerance(const JointVector& expected_rad, const JointVector& report
 class MoveStage final : public Stage {
  public:
   explicit MoveStage(Executor& executor) : executor_(&executor) {}
-  std::string name() const override { return "move"; }
+  std::string name() const override { return stage_name::kMove; }
   std::vector<std::string> reads() const override { return {"path"}; }
   std::vector<std::string> writes() const override { return {"motion"}; }
   bool should_run(const BufferStore& buffers) const override {
@@ -58,7 +59,7 @@ class ScanStage final : public Stage {
         next_index_(first_index),
         tolerance_rad_(tolerance_rad),
         range_scale_m_(range_scale_m) {}
-  std::string name() const override { return "scan"; }
+  std::string name() const override { return stage_name::kScan; }
   std::vector<std::string> reads() const override { return {"motion", "path"}; }
   std::vector<std::string> writes() const override { return {"taken", "scan"}; }
   bool should_run(const BufferStore& buffers) const override;

@@ -23,6 +23,7 @@
 #include "schemas/scanner_config.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -50,7 +51,7 @@ class ExploreStage final : public Stage {
   ExploreStage(const RobotConfig& robot, const ScannerConfig& scanner, ExploreConfig config,
                Parallelism parallelism);
 
-  std::string name() const override { return "explore"; }
+  std::string name() const override { return stage_name::kExplore; }
   std::vector<std::string> reads() const override {
     return {"plan", "view_configs", "roadmap", "map", "robot_state"};
   }

@@ -10,6 +10,7 @@
 #include "schemas/point_set.h"
 #include "schemas/scene.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -28,7 +29,7 @@ class IngestStage final : public Stage {
  public:
   IngestStage(const ScannerConfig& scanner, const Aabb& object_bbox, IngestConfig config = {})
       : scanner_(scanner), object_bbox_(object_bbox), config_(config) {}
-  std::string name() const override { return "ingest"; }
+  std::string name() const override { return stage_name::kIngest; }
   std::vector<std::string> reads() const override { return {"scan"}; }
   std::vector<std::string> writes() const override { return {"scan_points"}; }
   void run(BufferStore& buffers) override;

@@ -20,6 +20,7 @@
 #include "schemas/scanner_config.h"
 #include "stages/spatial_hash.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -103,7 +104,7 @@ class IntegrateStage : public Stage {
   IntegrateStage(const ScannerConfig& scanner, const Aabb& object_bbox, IntegrateConfig config = {},
                  Parallelism parallelism = {}, IntegrateStageBuffers buffers = {});
 
-  std::string name() const override { return "integrate"; }
+  std::string name() const override { return stage_name::kIntegrate; }
   std::vector<std::string> reads() const override;
   std::vector<std::string> writes() const override;
   void run(BufferStore& buffers) override;

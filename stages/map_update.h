@@ -20,6 +20,7 @@
 #include "schemas/scanner_config.h"
 #include "schemas/voxel_grid.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -73,7 +74,7 @@ class MapUpdateStage : public Stage {
                  MapUpdateConfig config = {}, Parallelism parallelism = {},
                  std::string registration_buffer = "");
 
-  std::string name() const override { return "map_update"; }
+  std::string name() const override { return stage_name::kMapUpdate; }
   std::vector<std::string> reads() const override {
     if (registration_buffer_.empty()) return {"scan"};
     return {"scan", registration_buffer_};

@@ -18,6 +18,7 @@
 #include "schemas/point_set.h"
 #include "schemas/triangle_mesh.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -144,7 +145,7 @@ class MeshStage : public Stage {
   /// @throws std::invalid_argument naming the key if `config` is not valid.
   explicit MeshStage(const MeshConfig& config = {}, MeshStageBuffers buffers = {},
                      Parallelism parallelism = {});
-  std::string name() const override { return "mesh"; }
+  std::string name() const override { return stage_name::kMesh; }
   std::vector<std::string> reads() const override { return {names_.model}; }
   std::vector<std::string> writes() const override { return {names_.mesh}; }
   void run(BufferStore& buffers) override;

@@ -48,6 +48,7 @@
 #include "schemas/scan_poses.h"
 #include "schemas/scanner_config.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -183,7 +184,7 @@ class RefineStage : public Stage {
               std::optional<PoseSigma> prior, Parallelism parallelism = {},
               RefineStageBuffers buffers = {});
 
-  std::string name() const override { return "refine"; }
+  std::string name() const override { return stage_name::kRefine; }
   std::vector<std::string> reads() const override;
   std::vector<std::string> writes() const override;
   void run(BufferStore& buffers) override;

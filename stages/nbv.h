@@ -19,6 +19,7 @@
 #include "schemas/view_tensor.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -46,7 +47,7 @@ class NbvStage final : public Stage {
   NbvStage(const ScannerConfig& scanner, const Aabb& object_bbox, NbvConfig config,
            Parallelism parallelism);
 
-  std::string name() const override { return "nbv"; }
+  std::string name() const override { return stage_name::kNbv; }
   std::vector<std::string> reads() const override { return {"targets", "map", "visited_views"}; }
   std::vector<std::string> writes() const override { return {"views"}; }
   void run(BufferStore& buffers) override;

@@ -18,6 +18,7 @@
 #include "stages/executor_stages.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -39,7 +40,7 @@ struct NextView {
 
 class NextViewStage final : public Stage {
  public:
-  std::string name() const override { return "next_view"; }
+  std::string name() const override { return stage_name::kNextView; }
   std::vector<std::string> reads() const override {
     return {"iteration", "plan", "exploration", "second_tier"};
   }

@@ -18,6 +18,7 @@
 
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -62,7 +63,7 @@ class PathSearchStage final : public Stage {
  public:
   explicit PathSearchStage(PathSearchConfig config = {}) : config_(config) {}
 
-  std::string name() const override { return "path_search"; }
+  std::string name() const override { return stage_name::kPathSearch; }
   std::vector<std::string> reads() const override {
     return {"views", "view_configs", "roadmap", "robot_state"};
   }

@@ -8,6 +8,7 @@
 #include "schemas/dataset.h"
 #include "stages/executor.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -26,7 +27,7 @@ struct RecordedScans {
 class RecordStage final : public Stage {
  public:
   explicit RecordStage(DatasetWriter& writer) : writer_(&writer) {}
-  std::string name() const override { return "record"; }
+  std::string name() const override { return stage_name::kRecord; }
   std::vector<std::string> reads() const override { return {"taken", "scan_origin", "motion"}; }
   std::vector<std::string> writes() const override { return {"recorded"}; }
   void run(BufferStore& buffers) override {

@@ -18,6 +18,7 @@
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -171,7 +172,7 @@ struct ScanRegistration {
 class RegisterStage : public Stage {
  public:
   explicit RegisterStage(const RegisterConfig& config = {}, RegisterStageBuffers buffers = {});
-  std::string name() const override { return "register"; }
+  std::string name() const override { return stage_name::kRegister; }
   std::vector<std::string> reads() const override;
   std::vector<std::string> writes() const override;
   void run(BufferStore& buffers) override;

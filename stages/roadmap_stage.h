@@ -24,6 +24,7 @@
 #include "stages/planning_buffers.h"
 #include "stages/sbic_prm.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -118,7 +119,7 @@ class RoadmapStage final : public Stage {
                Parallelism parallelism);
   ~RoadmapStage() override;
 
-  std::string name() const override { return "roadmap_update"; }
+  std::string name() const override { return stage_name::kRoadmapUpdate; }
   std::vector<std::string> reads() const override { return {"map", "robot_state", "view_configs"}; }
   std::vector<std::string> writes() const override { return {"roadmap"}; }
   void run(BufferStore& buffers) override;
@@ -154,7 +155,9 @@ class RoadmapStage final : public Stage {
   class Half final : public Stage {
    public:
     Half(RoadmapStage& owner, bool goals) : owner_(&owner), goals_(goals) {}
-    std::string name() const override { return goals_ ? "roadmap_goals" : "roadmap_update"; }
+    std::string name() const override {
+      return goals_ ? stage_name::kRoadmapGoals : stage_name::kRoadmapUpdate;
+    }
     std::vector<std::string> reads() const override {
       if (goals_) return {"roadmap", "robot_state", "view_configs"};
       return {"map", "robot_state"};

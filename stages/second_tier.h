@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 #include "stages/view_planner.h"
 
 namespace insitu {
@@ -55,7 +56,7 @@ class SecondTierStage final : public Stage {
   /// this stage.
   SecondTierStage(ViewPlannerStage& nbv, SecondTierConfig config) : nbv_(&nbv), config_(config) {}
 
-  std::string name() const override { return "second_tier"; }
+  std::string name() const override { return stage_name::kSecondTier; }
   std::vector<std::string> reads() const override {
     return {"plan", "exploration", "targets", "active_targets", "views"};
   }

@@ -30,9 +30,16 @@ inline constexpr char kIntegrate[] = "integrate";         ///< new points into t
 inline constexpr char kTargets[] = "targets";             ///< the target patches
 inline constexpr char kNbv[] = "nbv";                     ///< the modeling next-best view
 inline constexpr char kViewConfigs[] = "view_configs";    ///< IK and status of candidate views
-inline constexpr char kRoadmapUpdate[] = "roadmap_update";
+inline constexpr char kRoadmapUpdate[] = "roadmap_update";  ///< SBIC-PRM against the map
+inline constexpr char kRoadmapGoals[] = "roadmap_goals";    ///< the robot and view configs as nodes
 inline constexpr char kPathSearch[] = "path_search";
 inline constexpr char kExplore[] = "explore";             ///< the exploration view
+inline constexpr char kSecondTier[] = "second_tier";      ///< the 15% rule's second tier
+inline constexpr char kSecondTierViewConfigs[] = "second_tier_view_configs";
+inline constexpr char kSecondTierRoadmapUpdate[] = "second_tier_roadmap_update";
+inline constexpr char kSecondTierPathSearch[] = "second_tier_path_search";
+inline constexpr char kNextView[] = "next_view";          ///< the join of the planners' branches
+inline constexpr char kAttempts[] = "attempts";           ///< the targets' attempts after a view
 inline constexpr char kMesh[] = "mesh";                   ///< the final mesh
 }  // namespace stage_name
 
@@ -55,11 +62,18 @@ inline constexpr StageInfo kStages[] = {
     {stage_name::kMapUpdate,       "map update",                true},
     {stage_name::kIntegrate,       "registration/integration",  true},
     {stage_name::kTargets,         "target update",             true},
+    {stage_name::kAttempts,        "target update",             true},
     {stage_name::kNbv,             "modeling NBV",              true},
     {stage_name::kViewConfigs,     "roadmap update",            true},
     {stage_name::kRoadmapUpdate,   "roadmap update",            true},
+    {stage_name::kRoadmapGoals,    "roadmap update",            true},
     {stage_name::kPathSearch,      "path search",               true},
     {stage_name::kExplore,         "exploration NBV",           true},
+    {stage_name::kSecondTier,      "modeling NBV",              true},
+    {stage_name::kSecondTierViewConfigs,   "roadmap update",    true},
+    {stage_name::kSecondTierRoadmapUpdate, "roadmap update",    true},
+    {stage_name::kSecondTierPathSearch,    "path search",       true},
+    {stage_name::kNextView,        "path search",               true},
     {stage_name::kMesh,            "meshing",                   true},
 };
 inline constexpr std::size_t kNumStages = std::size(kStages);

@@ -24,6 +24,7 @@
 #include "schemas/target_set.h"
 #include "stages/spatial_hash.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -153,7 +154,7 @@ class TargetStage : public Stage {
   TargetStage(const ScannerConfig& scanner, const Aabb& object_bbox, TargetConfig config = {},
               Parallelism parallelism = {}, TargetStageBuffers buffers = {});
 
-  std::string name() const override { return "targets"; }
+  std::string name() const override { return stage_name::kTargets; }
   std::vector<std::string> reads() const override;
   std::vector<std::string> writes() const override;
   void run(BufferStore& buffers) override;

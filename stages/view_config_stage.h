@@ -19,6 +19,7 @@
 #include "schemas/robot_config.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -44,7 +45,7 @@ class ViewConfigStage final : public Stage {
                   Parallelism parallelism);
   ~ViewConfigStage() override;
 
-  std::string name() const override { return "view_configs"; }
+  std::string name() const override { return stage_name::kViewConfigs; }
   std::vector<std::string> reads() const override { return {"views", "map"}; }
   std::vector<std::string> writes() const override { return {"view_configs"}; }
   void run(BufferStore& buffers) override;

@@ -32,6 +32,7 @@
 #include "stages/nbv.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
+#include "stages/stage_names.h"
 
 namespace insitu {
 
@@ -103,7 +104,7 @@ class ViewPlannerStage final : public Stage {
   explicit ViewPlannerStage(std::unique_ptr<ViewPlanner> planner,
                             std::string targets_buffer = "targets");
 
-  std::string name() const override { return "nbv"; }
+  std::string name() const override { return stage_name::kNbv; }
   std::vector<std::string> reads() const override {
     return {targets_buffer_, "map", "visited_views"};
   }
