@@ -87,10 +87,7 @@ Scene realistic_scene(const std::filesystem::path& mesh_file) {
   can.height_m = 0.35;
   can.X_WO.translation() << 0.4, -0.4, 0.175;
   scene.obstacles.push_back(can);
-  Shape mesh;
-  mesh.kind = Shape::Kind::kMesh;
-  mesh.mesh_file = mesh_file;
-  mesh.mesh_scale = 0.15;
+  Shape mesh = mesh_shape(mesh_file, 0.15);
   mesh.X_WO.translation() << 0.05, 0.0, 0.62;  // on the seat
   scene.objects.push_back(mesh);
   return scene;

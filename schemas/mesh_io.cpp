@@ -3,18 +3,25 @@
 #include <algorithm>
 #include <array>
 #include <bit>
-#include <cctype>
 #include <charconv>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <optional>
 #include <string>
-#include <string_view>
+#include <system_error>
 #include <unordered_map>
+#include <utility>
 #include <vector>
+
+#include <assimp/Importer.hpp>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
 
 #include "schemas/atomic_file.h"
 #include "schemas/error.h"
@@ -22,683 +29,298 @@
 namespace insitu {
 namespace {
 
-// ---------------------------------------------------------------------------------------------
-// Common pieces: whole-file reading, lines, tokens, numbers.
+namespace fs = std::filesystem;
 
-std::string read_whole_file(const std::filesystem::path& file) {
+// What assimp does after reading a mesh file: ValidateDataStructure only, assimp checking its
+// own result (face indices in range, the node graph, array sizes) before we read it, a first
+// guard against hostile files.
+// Not Triangulate: in assimp 5.2 it aborts the process (an ai_assert) on a mesh whose
+// primitive-type flags promise polygons its faces do not have, which a truncated ascii PLY
+// gives; MeshBuilder fans polygons itself, as insitu's own readers did.
+// Not JoinIdenticalVertices: in assimp 5.2 it merges vertices within an epsilon of the mesh's
+// size (later versions merge exact copies only) and only where normals and texture coordinates
+// agree too, so its result would depend on the version and on the file's normals.
+// MeshBuilder merges by position, exactly, instead.
+constexpr unsigned kMeshSteps = aiProcess_ValidateDataStructure;
+
+void check_is_file(const fs::path& file) {
   std::error_code ec;
-  if (!std::filesystem::exists(file, ec)) throw InputError(file.string(), "", "mesh file not found");
-  if (std::filesystem::is_directory(file, ec)) throw InputError(file.string(), "", "is a folder, not a mesh file");
+  if (!fs::exists(file, ec)) throw InputError(file.string(), "", "mesh file not found");
+  if (fs::is_directory(file, ec)) throw InputError(file.string(), "", "is a folder, not a mesh file");
+}
+
+std::string assimp_error(const Assimp::Importer& importer) {
+  const std::string reason = importer.GetErrorString();
+  return "assimp: " + (reason.empty() ? std::string("cannot read the file") : reason);
+}
+
+/// assimp 5.2's PLY reader loops forever on a header that has no end_header line: its header
+/// loop ignores the end of the data. It reads every file whose first three bytes are "ply" in
+/// any case (its magic test), so such a file is refused here, before assimp sees it.
+void refuse_ply_without_end_header(std::string_view bytes, const std::string& name) {
+  if (bytes.size() < 3 || std::tolower(static_cast<unsigned char>(bytes[0])) != 'p' ||
+      std::tolower(static_cast<unsigned char>(bytes[1])) != 'l' ||
+      std::tolower(static_cast<unsigned char>(bytes[2])) != 'y') {
+    return;
+  }
+  // The keyword must begin a line (after blanks) and end at a blank or a line end, as assimp's
+  // header loop matches it ("end_headerX" does not end the header).
+  constexpr std::string_view kEnd = "end_header";
+  const auto blank = [](char c) { return c == ' ' || c == '\t' || c == '\f'; };
+  for (std::size_t at = bytes.find(kEnd); at != std::string_view::npos; at = bytes.find(kEnd, at + 1)) {
+    std::size_t i = at;
+    while (i > 0 && blank(bytes[i - 1])) --i;
+    const std::size_t after = at + kEnd.size();
+    const bool ends = after == bytes.size() || blank(bytes[after]) || bytes[after] == '\n' ||
+                      bytes[after] == '\r' || bytes[after] == '\0';
+    if (i > 0 && (bytes[i - 1] == '\n' || bytes[i - 1] == '\r') && ends) return;
+  }
+  throw InputError(name, "header", "PLY header without an end_header line");
+}
+
+/// The file's bytes if it begins like a PLY file (assimp reads such a file whole anyway),
+/// else its first bytes only; what refuse_ply_without_end_header needs.
+std::string head_or_whole_ply(const fs::path& file) {
   std::ifstream in(file, std::ios::binary);
-  if (!in) throw InputError(file.string(), "", "cannot open mesh file");
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(file.string(), "", "read error");
+  std::string bytes(3, '\0');
+  in.read(bytes.data(), 3);
+  bytes.resize(static_cast<std::size_t>(in.gcount()));
+  if (bytes.size() == 3 && std::tolower(static_cast<unsigned char>(bytes[0])) == 'p') {
+    bytes.append(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
   return bytes;
 }
 
-std::string line_field(int line) { return "line " + std::to_string(line); }
-
-/// Splits a text into lines ('\n', with a trailing '\r' removed), counting them from 1.
-class LineReader {
+/// Flattens the meshes of an assimp scene into one TriangleMesh: vertices posed by their
+/// node's transform, scaled, converted to float, bit-identical positions merged.
+class MeshBuilder {
  public:
-  explicit LineReader(std::string_view text) : text_(text) {}
-  bool next(std::string_view* line) {
-    if (pos_ >= text_.size()) return false;
-    const std::size_t end = text_.find('\n', pos_);
-    const std::size_t stop = end == std::string_view::npos ? text_.size() : end;
-    *line = text_.substr(pos_, stop - pos_);
-    if (!line->empty() && line->back() == '\r') line->remove_suffix(1);
-    pos_ = end == std::string_view::npos ? text_.size() : end + 1;
-    ++line_number_;
-    return true;
+  MeshBuilder(std::string name, double scale) : name_(std::move(name)), scale_(scale) {}
+
+  /// Adds every vertex of `mesh` (in array order) and its faces: a polygon (i0, i1, ..., ik)
+  /// as the fan (i0, ij, ij+1), points and lines dropped. `X` is the node's pose in the file's
+  /// root frame.
+  void add(const aiMesh& mesh, const Eigen::Matrix4d& X) {
+    const bool identity = X == Eigen::Matrix4d::Identity();  // exact: keeps -0 and every bit
+    std::vector<std::int32_t> index(mesh.mNumVertices);
+    for (unsigned i = 0; i < mesh.mNumVertices; ++i) {
+      const aiVector3D& v = mesh.mVertices[i];
+      Eigen::Vector3d p(v.x, v.y, v.z);
+      if (!identity) p = X.topLeftCorner<3, 3>() * p + X.topRightCorner<3, 1>();
+      const Eigen::Vector3f q = (p * scale_).cast<float>();
+      if (!q.allFinite()) {
+        throw InputError(name_, "vertex " + std::to_string(xyz_.size() / 3),
+                         "coordinate not finite after the node transforms and scaling by " +
+                             std::to_string(scale_));
+      }
+      index[i] = weld(q);
+    }
+    for (unsigned f = 0; f < mesh.mNumFaces; ++f) {
+      const aiFace& face = mesh.mFaces[f];
+      // assimp's PLY reader leaves the faces a truncated file does not reach empty.
+      if (face.mNumIndices == 0) throw InputError(name_, "", "a face without vertices: truncated or corrupt");
+      for (unsigned c = 0; c < face.mNumIndices; ++c) {
+        if (face.mIndices[c] >= mesh.mNumVertices) {  // ValidateDataStructure checked it too
+          throw InputError(name_, "", "face index out of range");
+        }
+      }
+      for (unsigned j = 1; j + 1 < face.mNumIndices; ++j) {
+        triangles_.insert(triangles_.end(), {index[face.mIndices[0]], index[face.mIndices[j]],
+                                             index[face.mIndices[j + 1]]});
+      }
+    }
   }
-  int line_number() const { return line_number_; }
-  std::size_t offset() const { return pos_; }  ///< byte offset just after the last line read
+
+  TriangleMesh finish() const {
+    if (triangles_.empty()) throw InputError(name_, "", "mesh has no triangles");
+    TriangleMesh mesh;
+    mesh.vertices.resize(3, static_cast<Eigen::Index>(xyz_.size() / 3));
+    std::copy(xyz_.begin(), xyz_.end(), mesh.vertices.data());
+    mesh.triangles.resize(3, static_cast<Eigen::Index>(triangles_.size() / 3));
+    std::copy(triangles_.begin(), triangles_.end(), mesh.triangles.data());
+    return mesh;
+  }
 
  private:
-  std::string_view text_;
-  std::size_t pos_ = 0;
-  int line_number_ = 0;
+  using Key = std::array<std::uint32_t, 3>;
+  struct KeyHash {
+    std::size_t operator()(const Key& k) const {
+      std::uint64_t h = 0x9E3779B97F4A7C15ull;
+      for (std::uint32_t b : k) h ^= b + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
+      return static_cast<std::size_t>(h);
+    }
+  };
+
+  std::int32_t weld(const Eigen::Vector3f& q) {
+    // + 0.0f makes -0 and +0 one key; the first vertex's own bits are kept.
+    const Key key{std::bit_cast<std::uint32_t>(q.x() + 0.0f), std::bit_cast<std::uint32_t>(q.y() + 0.0f),
+                  std::bit_cast<std::uint32_t>(q.z() + 0.0f)};
+    if (xyz_.size() / 3 >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+      throw InputError(name_, "", "too many vertices");
+    }
+    const auto [it, inserted] = index_.try_emplace(key, static_cast<std::int32_t>(xyz_.size() / 3));
+    if (inserted) xyz_.insert(xyz_.end(), {q.x(), q.y(), q.z()});
+    return it->second;
+  }
+
+  std::string name_;
+  double scale_;
+  std::vector<float> xyz_;
+  std::vector<std::int32_t> triangles_;
+  std::unordered_map<Key, std::int32_t, KeyHash> index_;
 };
 
-bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
-
-/// Takes the next whitespace-separated token off the front of `rest`; false if none is left.
-bool next_token(std::string_view* rest, std::string_view* token) {
-  std::size_t i = 0;
-  while (i < rest->size() && is_space((*rest)[i])) ++i;
-  if (i == rest->size()) { *rest = {}; return false; }
-  std::size_t j = i;
-  while (j < rest->size() && !is_space((*rest)[j])) ++j;
-  *token = rest->substr(i, j - i);
-  rest->remove_prefix(j);
-  return true;
-}
-
-std::string_view strip_comment(std::string_view line, char mark) {
-  const std::size_t hash = line.find(mark);
-  return hash == std::string_view::npos ? line : line.substr(0, hash);
-}
-
-bool parse_double(std::string_view s, double* out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), *out);
-  return ec == std::errc() && ptr == s.data() + s.size();
-}
-
-bool parse_int(std::string_view s, std::int64_t* out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), *out);
-  return ec == std::errc() && ptr == s.data() + s.size();
-}
-
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
-
-/// What every reader produces before scaling and conversion: vertices (3 per vertex) and
-/// triangles (3 indices per triangle, already checked against the vertex count).
-struct RawMesh {
-  std::vector<double> xyz;
-  std::vector<std::int32_t> triangles;
-  std::size_t num_vertices() const { return xyz.size() / 3; }
-};
-
-/// Fans a polygon (i0, i1, ..., ik) into triangles (i0, ij, ij+1).
-void fan(const std::vector<std::int32_t>& polygon, std::vector<std::int32_t>* triangles) {
-  for (std::size_t j = 1; j + 1 < polygon.size(); ++j) {
-    triangles->push_back(polygon[0]);
-    triangles->push_back(polygon[j]);
-    triangles->push_back(polygon[j + 1]);
-  }
-}
-
-TriangleMesh finish(const std::filesystem::path& file, const RawMesh& raw, double scale) {
-  if (raw.triangles.empty()) throw InputError(file.string(), "", "mesh has no triangles");
-  TriangleMesh mesh;
-  const Eigen::Index nv = static_cast<Eigen::Index>(raw.num_vertices());
-  mesh.vertices.resize(3, nv);
-  for (Eigen::Index i = 0; i < nv; ++i) {
-    for (int k = 0; k < 3; ++k) {
-      const float value = static_cast<float>(raw.xyz[3 * i + k] * scale);
-      if (!std::isfinite(value)) {
-        throw InputError(file.string(), "vertex " + std::to_string(i),
-                         "coordinate out of range after scaling by " + std::to_string(scale));
-      }
-      mesh.vertices(k, i) = value;
-    }
-  }
-  const Eigen::Index nt = static_cast<Eigen::Index>(raw.triangles.size() / 3);
-  mesh.triangles.resize(3, nt);
-  std::memcpy(mesh.triangles.data(), raw.triangles.data(), raw.triangles.size() * sizeof(std::int32_t));
-  return mesh;
-}
-
-// ---------------------------------------------------------------------------------------------
-// PLY
-
-enum class PlyType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
-
-bool ply_type_from_name(std::string_view name, PlyType* type) {
-  static const std::pair<std::string_view, PlyType> kNames[] = {
-      {"char", PlyType::kInt8},     {"int8", PlyType::kInt8},      {"uchar", PlyType::kUint8},
-      {"uint8", PlyType::kUint8},   {"short", PlyType::kInt16},    {"int16", PlyType::kInt16},
-      {"ushort", PlyType::kUint16}, {"uint16", PlyType::kUint16},  {"int", PlyType::kInt32},
-      {"int32", PlyType::kInt32},   {"uint", PlyType::kUint32},    {"uint32", PlyType::kUint32},
-      {"float", PlyType::kFloat32}, {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
-      {"float64", PlyType::kFloat64}};
-  for (const auto& [n, t] : kNames) {
-    if (n == name) { *type = t; return true; }
-  }
-  return false;
-}
-
-std::size_t ply_type_size(PlyType type) {
-  switch (type) {
-    case PlyType::kInt8: case PlyType::kUint8: return 1;
-    case PlyType::kInt16: case PlyType::kUint16: return 2;
-    case PlyType::kInt32: case PlyType::kUint32: case PlyType::kFloat32: return 4;
-    case PlyType::kFloat64: return 8;
-  }
-  return 0;
-}
-
-bool ply_type_is_integer(PlyType type) { return type != PlyType::kFloat32 && type != PlyType::kFloat64; }
-
-struct PlyProperty {
-  std::string name;
-  PlyType type = PlyType::kFloat32;  ///< the value type (the item type of a list)
-  bool is_list = false;
-  PlyType count_type = PlyType::kUint8;
-};
-
-struct PlyElement {
-  std::string name;
-  std::int64_t count = 0;
-  std::vector<PlyProperty> properties;
-  int header_line = 0;
-};
-
-enum class PlyFormat { kAscii, kBinaryLittleEndian, kBinaryBigEndian };
-
-struct PlyHeader {
-  PlyFormat format = PlyFormat::kAscii;
-  std::vector<PlyElement> elements;
-  std::size_t body_offset = 0;  ///< first byte after "end_header\n"
-  int body_line = 1;            ///< line number of the body's first line (ascii)
-};
-
-PlyHeader parse_ply_header(const std::filesystem::path& file, std::string_view bytes) {
-  LineReader lines(bytes);
-  std::string_view line;
-  if (!lines.next(&line) || line != "ply") throw InputError(file.string(), "line 1", "not a PLY file (no 'ply' magic)");
-  if (bytes.find("\nend_header") == std::string_view::npos) {
-    throw InputError(file.string(), "header", "file ends before end_header");
-  }
-  PlyHeader header;
-  bool have_format = false;
-  while (true) {
-    if (!lines.next(&line)) throw InputError(file.string(), "header", "file ends before end_header");
-    const std::string field = line_field(lines.line_number());
-    std::string_view rest = line, keyword;
-    if (!next_token(&rest, &keyword)) continue;
-    if (keyword == "comment" || keyword == "obj_info") continue;
-    if (keyword == "end_header") break;
-    std::vector<std::string_view> words;
-    for (std::string_view w; next_token(&rest, &w);) words.push_back(w);
-    if (keyword == "format") {
-      if (words.size() != 2) throw InputError(file.string(), field, "expected 'format TYPE 1.0'");
-      if (words[0] == "ascii") header.format = PlyFormat::kAscii;
-      else if (words[0] == "binary_little_endian") header.format = PlyFormat::kBinaryLittleEndian;
-      else if (words[0] == "binary_big_endian") header.format = PlyFormat::kBinaryBigEndian;
-      else throw InputError(file.string(), field, "unknown PLY format '" + std::string(words[0]) + "'");
-      have_format = true;
-    } else if (keyword == "element") {
-      std::int64_t count = 0;
-      if (words.size() != 2 || !parse_int(words[1], &count) || count < 0) {
-        throw InputError(file.string(), field, "expected 'element NAME COUNT'");
-      }
-      header.elements.push_back({std::string(words[0]), count, {}, lines.line_number()});
-    } else if (keyword == "property") {
-      if (header.elements.empty()) throw InputError(file.string(), field, "property before any element");
-      PlyProperty p;
-      if (!words.empty() && words[0] == "list") {
-        if (words.size() != 4 || !ply_type_from_name(words[1], &p.count_type) ||
-            !ply_type_from_name(words[2], &p.type) || !ply_type_is_integer(p.count_type)) {
-          throw InputError(file.string(), field, "expected 'property list COUNT_TYPE ITEM_TYPE NAME'");
-        }
-        p.is_list = true;
-        p.name = words[3];
-      } else {
-        if (words.size() != 2 || !ply_type_from_name(words[0], &p.type)) {
-          throw InputError(file.string(), field, "expected 'property TYPE NAME'");
-        }
-        p.name = words[1];
-      }
-      header.elements.back().properties.push_back(std::move(p));
-    } else {
-      throw InputError(file.string(), field, "unknown PLY header keyword '" + std::string(keyword) + "'");
-    }
-  }
-  if (!have_format) throw InputError(file.string(), "header", "no format line");
-  header.body_offset = lines.offset();
-  header.body_line = lines.line_number() + 1;
-  return header;
-}
-
-/// Reads PLY body values one at a time, ascii or binary, with bounds checks. `where()` names
-/// the position for messages: "line N" (ascii) or "element NAME" (binary).
-class PlyBodyReader {
- public:
-  PlyBodyReader(const std::filesystem::path& file, std::string_view body, PlyFormat format, int first_line)
-      : file_(file), body_(body), format_(format), lines_(body), line_offset_(first_line - 1) {}
-
-  void begin_element(const PlyElement& element) { element_ = &element; }
-
-  /// Reads one value of `type` as a double; false at the end of the data.
-  bool read_double(PlyType type, double* value) {
-    if (format_ == PlyFormat::kAscii) {
-      std::string_view token;
-      if (!next_ascii_token(&token)) return false;
-      if (!parse_double(token, value)) throw error("'" + std::string(token) + "' is not a number");
-      return true;
-    }
-    return read_binary(type, value, nullptr);
-  }
-
-  /// Reads one integer value of `type`; false at the end of the data.
-  bool read_int(PlyType type, std::int64_t* value) {
-    if (format_ == PlyFormat::kAscii) {
-      std::string_view token;
-      if (!next_ascii_token(&token)) return false;
-      if (!parse_int(token, value)) {
-        double d = 0.0;  // some writers print integral values as "3.0"
-        if (!parse_double(token, &d) || d != std::floor(d) || std::abs(d) > 9e15) {
-          throw error("'" + std::string(token) + "' is not an integer");
-        }
-        *value = static_cast<std::int64_t>(d);
-      }
-      return true;
-    }
-    return read_binary(type, nullptr, value);
-  }
-
-  std::string where() const {
-    if (format_ == PlyFormat::kAscii) return line_field(lines_.line_number() + line_offset_);
-    return "element " + (element_ ? element_->name : std::string("?"));
-  }
-  InputError error(const std::string& message) const { return InputError(file_.string(), where(), message); }
-
- private:
-  bool next_ascii_token(std::string_view* token) {
-    while (!next_token(&rest_, token)) {
-      if (!lines_.next(&rest_)) return false;
-    }
-    return true;
-  }
-
-  template <typename T>
-  T load(std::size_t n) {
-    std::array<unsigned char, 8> raw{};
-    std::memcpy(raw.data(), body_.data() + pos_, n);
-    const bool swap = (format_ == PlyFormat::kBinaryBigEndian) != (std::endian::native == std::endian::big);
-    if (swap) std::reverse(raw.begin(), raw.begin() + static_cast<std::ptrdiff_t>(n));
-    T v;
-    std::memcpy(&v, raw.data(), sizeof(T));
-    return v;
-  }
-
-  bool read_binary(PlyType type, double* as_double, std::int64_t* as_int) {
-    const std::size_t n = ply_type_size(type);
-    if (body_.size() - pos_ < n) return false;
-    double d = 0.0;
-    std::int64_t i = 0;
-    switch (type) {
-      case PlyType::kInt8: i = load<std::int8_t>(1); d = static_cast<double>(i); break;
-      case PlyType::kUint8: i = load<std::uint8_t>(1); d = static_cast<double>(i); break;
-      case PlyType::kInt16: i = load<std::int16_t>(2); d = static_cast<double>(i); break;
-      case PlyType::kUint16: i = load<std::uint16_t>(2); d = static_cast<double>(i); break;
-      case PlyType::kInt32: i = load<std::int32_t>(4); d = static_cast<double>(i); break;
-      case PlyType::kUint32: i = load<std::uint32_t>(4); d = static_cast<double>(i); break;
-      case PlyType::kFloat32: d = load<float>(4); break;
-      case PlyType::kFloat64: d = load<double>(8); break;
-    }
-    pos_ += n;
-    if (as_double) *as_double = d;
-    if (as_int) {
-      if (!ply_type_is_integer(type)) {
-        if (!std::isfinite(d) || d != std::floor(d) || std::abs(d) > 9e15) throw error("non-integer index");
-        i = static_cast<std::int64_t>(d);
-      }
-      *as_int = i;
-    }
-    return true;
-  }
-
-  const std::filesystem::path& file_;
-  std::string_view body_;
-  PlyFormat format_;
-  std::size_t pos_ = 0;  // binary
-  LineReader lines_;     // ascii
-  std::string_view rest_;
-  int line_offset_;
-  const PlyElement* element_ = nullptr;
-};
-
-/// What load_mesh and load_ply_points want from a PLY file.
-struct PlyContent {
-  RawMesh mesh;                        ///< xyz and (if faces were wanted) triangles
-  std::vector<double> normals;         ///< 3 per vertex, if the vertex has nx ny nz
-  std::vector<std::uint16_t> counts;   ///< if the vertex has scan_count
-  bool has_faces = false;
-};
-
-PlyContent read_ply(const std::filesystem::path& file, std::string_view bytes, bool want_faces) {
-  const PlyHeader header = parse_ply_header(file, bytes);
-  PlyBodyReader reader(file, bytes.substr(header.body_offset), header.format, header.body_line);
-  PlyContent out;
-  const PlyElement* vertex_element = nullptr;
-  for (const PlyElement& e : header.elements) {
-    if (e.name == "vertex") vertex_element = &e;
-  }
-  if (!vertex_element) throw InputError(file.string(), "header", "no 'vertex' element");
-  const std::int64_t num_vertices = vertex_element->count;
-  if (num_vertices > std::numeric_limits<std::int32_t>::max()) {
-    throw InputError(file.string(), "element vertex", "too many vertices");
-  }
-
-  for (const PlyElement& e : header.elements) {
-    reader.begin_element(e);
-    const std::string element_field = "element " + e.name;
-    // Which property fills which slot: 0..2 xyz, 3..5 normal, 6 scan_count, 7 face list.
-    std::vector<int> slot(e.properties.size(), -1);
-    bool is_vertex = &e == vertex_element;
-    bool is_face = e.name == "face" && want_faces;
-    int found_xyz = 0, found_normal = 0;
-    bool found_count = false, found_list = false;
-    for (std::size_t j = 0; j < e.properties.size(); ++j) {
-      const PlyProperty& p = e.properties[j];
-      if (is_vertex && !p.is_list) {
-        static const char* kNames[] = {"x", "y", "z", "nx", "ny", "nz", "scan_count"};
-        for (int s = 0; s < 7; ++s) {
-          if (p.name == kNames[s]) {
-            slot[j] = s;
-            if (s < 3) ++found_xyz;
-            else if (s < 6) ++found_normal;
-            else found_count = true;
-          }
-        }
-      }
-      if (is_face && p.is_list && (p.name == "vertex_indices" || p.name == "vertex_index") && !found_list) {
-        if (!ply_type_is_integer(p.type)) {
-          throw InputError(file.string(), element_field, "face indices must be of an integer type");
-        }
-        slot[j] = 7;
-        found_list = true;
-      }
-    }
-    if (is_vertex && found_xyz != 3) throw InputError(file.string(), element_field, "needs properties x, y and z");
-    const bool keep_normals = is_vertex && found_normal == 3;
-    if (is_vertex) {
-      out.mesh.xyz.assign(3 * static_cast<std::size_t>(e.count), 0.0);
-      if (keep_normals) out.normals.assign(3 * static_cast<std::size_t>(e.count), 0.0);
-      if (found_count) out.counts.assign(static_cast<std::size_t>(e.count), 0);
-    }
-    if (is_face && found_list) out.has_faces = true;
-
-    std::vector<std::int32_t> polygon;
-    for (std::int64_t i = 0; i < e.count; ++i) {
-      const auto truncated = [&] {
-        return reader.error("file ends in " + e.name + " " + std::to_string(i) + " of " + std::to_string(e.count));
-      };
-      for (std::size_t j = 0; j < e.properties.size(); ++j) {
-        const PlyProperty& p = e.properties[j];
-        if (p.is_list) {
-          std::int64_t n = 0;
-          if (!reader.read_int(p.count_type, &n)) throw truncated();
-          if (n < 0) throw reader.error("negative list length in " + e.name + " " + std::to_string(i));
-          if (slot[j] == 7) {
-            if (n < 3) throw reader.error("face " + std::to_string(i) + " has fewer than 3 vertices");
-            polygon.clear();
-            for (std::int64_t k = 0; k < n; ++k) {
-              std::int64_t index = 0;
-              if (!reader.read_int(p.type, &index)) throw truncated();
-              if (index < 0 || index >= num_vertices) {
-                throw reader.error("face " + std::to_string(i) + ": vertex index " + std::to_string(index) +
-                                   " out of range [0, " + std::to_string(num_vertices) + ")");
-              }
-              polygon.push_back(static_cast<std::int32_t>(index));
-            }
-            fan(polygon, &out.mesh.triangles);
-          } else {
-            double ignored = 0.0;
-            for (std::int64_t k = 0; k < n; ++k) {
-              if (!reader.read_double(p.type, &ignored)) throw truncated();
-            }
-          }
-          continue;
-        }
-        double value = 0.0;
-        if (!reader.read_double(p.type, &value)) throw truncated();
-        const int s = slot[j];
-        if (s < 0) continue;
-        if (s < 6 && !std::isfinite(value)) {
-          throw reader.error("non-finite " + p.name + " in vertex " + std::to_string(i));
-        }
-        if (s < 3) out.mesh.xyz[3 * i + s] = value;
-        else if (s < 6) { if (keep_normals) out.normals[3 * i + (s - 3)] = value; }
-        else out.counts[i] = static_cast<std::uint16_t>(std::clamp(value, 0.0, 65535.0));
-      }
-    }
+Eigen::Matrix4d to_eigen(const aiMatrix4x4& m) {
+  Eigen::Matrix4d out;
+  for (unsigned r = 0; r < 4; ++r) {
+    for (unsigned c = 0; c < 4; ++c) out(r, c) = m[r][c];
   }
   return out;
 }
 
-// ---------------------------------------------------------------------------------------------
-// OBJ
-
-RawMesh read_obj(const std::filesystem::path& file, std::string_view text) {
-  RawMesh raw;
-  LineReader lines(text);
-  std::string_view line;
-  std::vector<std::int32_t> polygon;
-  while (lines.next(&line)) {
-    std::string_view rest = strip_comment(line, '#'), keyword;
-    if (!next_token(&rest, &keyword)) continue;
-    const auto error = [&](const std::string& message) {
-      return InputError(file.string(), line_field(lines.line_number()), message);
-    };
-    if (keyword == "v") {
-      std::array<double, 7> v{};
-      int n = 0;
-      for (std::string_view token; n < 7 && next_token(&rest, &token); ++n) {
-        if (!parse_double(token, &v[n])) throw error("'" + std::string(token) + "' is not a number");
-      }
-      if (n < 3) throw error("a vertex needs x y z");
-      // "v x y z w" is homogeneous; "v x y z r g b" (six numbers) carries a colour.
-      if (n == 4 && v[3] != 0.0 && v[3] != 1.0) { v[0] /= v[3]; v[1] /= v[3]; v[2] /= v[3]; }
-      for (int k = 0; k < 3; ++k) {
-        if (!std::isfinite(v[k])) throw error("non-finite vertex coordinate");
-        raw.xyz.push_back(v[k]);
-      }
-    } else if (keyword == "f") {
-      polygon.clear();
-      const std::int64_t nv = static_cast<std::int64_t>(raw.num_vertices());
-      for (std::string_view token; next_token(&rest, &token);) {
-        const std::string_view index_text = token.substr(0, token.find('/'));  // v, v/vt, v//vn, v/vt/vn
-        std::int64_t index = 0;
-        if (!parse_int(index_text, &index) || index == 0) {
-          throw error("'" + std::string(token) + "' is not a vertex reference");
-        }
-        const std::int64_t resolved = index > 0 ? index - 1 : nv + index;  // negative: relative to the end
-        if (resolved < 0 || resolved >= nv) {
-          throw error("vertex index " + std::to_string(index) + " out of range (" + std::to_string(nv) +
-                      " vertices defined so far)");
-        }
-        polygon.push_back(static_cast<std::int32_t>(resolved));
-      }
-      if (polygon.size() < 3) throw error("a face needs at least 3 vertices");
-      fan(polygon, &raw.triangles);
+/// Every mesh of `scene` as seen from its root: the node tree walked depth first, children in
+/// order, with an explicit stack (a hostile file may nest deeply).
+TriangleMesh flatten(const aiScene& scene, const std::string& name, double scale) {
+  if (scene.mFlags & AI_SCENE_FLAGS_INCOMPLETE) throw InputError(name, "", "assimp: the file is incomplete");
+  if (!scene.mRootNode) throw InputError(name, "", "assimp: the file has no node tree");
+  MeshBuilder builder(name, scale);
+  std::vector<std::pair<const aiNode*, Eigen::Matrix4d>> stack;
+  stack.emplace_back(scene.mRootNode, to_eigen(scene.mRootNode->mTransformation));
+  while (!stack.empty()) {
+    const auto [node, X] = stack.back();
+    stack.pop_back();
+    for (unsigned i = 0; i < node->mNumMeshes; ++i) {
+      if (node->mMeshes[i] >= scene.mNumMeshes) throw InputError(name, "", "node names a mesh out of range");
+      builder.add(*scene.mMeshes[node->mMeshes[i]], X);
     }
-    // vt, vn, vp, o, g, s, l, p, usemtl, mtllib, ...: not geometry we need.
+    for (unsigned c = node->mNumChildren; c-- > 0;) {
+      const aiNode* child = node->mChildren[c];
+      stack.emplace_back(child, X * to_eigen(child->mTransformation));
+    }
   }
-  return raw;
+  return builder.finish();
 }
 
-// ---------------------------------------------------------------------------------------------
-// STL
-
-/// Merges bit-identical vertices: STL stores every triangle's corners separately.
-class VertexWelder {
- public:
-  explicit VertexWelder(RawMesh* raw) : raw_(raw) {}
-  std::int32_t add(double x, double y, double z) {
-    const Key key{x + 0.0, y + 0.0, z + 0.0};  // + 0.0 turns -0 into +0
-    const auto [it, inserted] = index_.try_emplace(key, static_cast<std::int32_t>(raw_->num_vertices()));
-    if (inserted) { raw_->xyz.push_back(key[0]); raw_->xyz.push_back(key[1]); raw_->xyz.push_back(key[2]); }
-    return it->second;
+/// Runs `read` (an Importer call) and turns whatever assimp throws into an InputError: every
+/// failure of a reader is a property of the file.
+template <typename Read>
+const aiScene* read_with(Assimp::Importer* importer, const std::string& name, Read read) {
+  const aiScene* scene = nullptr;
+  try {
+    scene = read(importer);
+  } catch (const std::exception& e) {
+    throw InputError(name, "", std::string("assimp: ") + e.what());
   }
+  if (!scene) throw InputError(name, "", assimp_error(*importer));
+  return scene;
+}
 
- private:
-  using Key = std::array<double, 3>;
-  struct KeyHash {
-    std::size_t operator()(const Key& k) const {
-      std::uint64_t h = 0x9E3779B97F4A7C15ull;
-      for (double d : k) {
-        h ^= std::bit_cast<std::uint64_t>(d) + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
-      }
-      return static_cast<std::size_t>(h);
-    }
-  };
-  RawMesh* raw_;
-  std::unordered_map<Key, std::int32_t, KeyHash> index_;
+/// The layout write_ply_points writes, recognised from the header: binary little-endian, one
+/// element "vertex" with float x y z, then optionally float nx ny nz, then optionally ushort
+/// scan_count, comments allowed after the format line.
+struct OwnCloudLayout {
+  std::size_t count = 0;  ///< vertices declared
+  std::size_t body = 0;   ///< offset of the first byte after "end_header\n"
+  bool normals = false;
+  bool counts = false;
+  std::size_t stride() const { return 12 + (normals ? 12 : 0) + (counts ? 2 : 0); }
 };
 
-RawMesh read_stl_binary(const std::filesystem::path& file, std::string_view bytes, std::uint32_t n) {
-  RawMesh raw;
-  VertexWelder welder(&raw);
-  const auto load_float = [&](std::size_t offset) {
-    std::array<unsigned char, 4> b{};
-    std::memcpy(b.data(), bytes.data() + offset, 4);
-    if constexpr (std::endian::native == std::endian::big) std::reverse(b.begin(), b.end());
-    return std::bit_cast<float>(b);
-  };
-  for (std::uint32_t t = 0; t < n; ++t) {
-    const std::size_t base = 84 + 50 * static_cast<std::size_t>(t) + 12;  // skip the facet normal
-    std::array<std::int32_t, 3> corner{};
-    for (int c = 0; c < 3; ++c) {
-      const double x = load_float(base + 12 * c), y = load_float(base + 12 * c + 4), z = load_float(base + 12 * c + 8);
-      if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
-        throw InputError(file.string(), "facet " + std::to_string(t), "non-finite vertex coordinate");
-      }
-      corner[c] = welder.add(x, y, z);
-    }
-    raw.triangles.insert(raw.triangles.end(), corner.begin(), corner.end());
+std::optional<OwnCloudLayout> own_cloud_layout(std::string_view bytes) {
+  const std::size_t end = bytes.find("\nend_header\n");
+  if (bytes.rfind("ply\n", 0) != 0 || end == std::string_view::npos) return std::nullopt;
+  std::vector<std::string_view> lines;
+  for (std::size_t at = 4; at <= end;) {
+    const std::size_t stop = bytes.find('\n', at);
+    lines.push_back(bytes.substr(at, stop - at));
+    at = stop + 1;
   }
-  return raw;
-}
-
-RawMesh read_stl_ascii(const std::filesystem::path& file, std::string_view text) {
-  RawMesh raw;
-  VertexWelder welder(&raw);
-  LineReader lines(text);
-  std::string_view line;
-  std::vector<std::int32_t> polygon;
-  bool in_loop = false;
-  int loop_line = 0;
-  while (lines.next(&line)) {
-    std::string_view rest = line, keyword;
-    if (!next_token(&rest, &keyword)) continue;
-    const std::string field = line_field(lines.line_number());
-    if (keyword == "outer") {
-      if (in_loop) throw InputError(file.string(), field, "'outer loop' inside a loop");
-      in_loop = true;
-      loop_line = lines.line_number();
-      polygon.clear();
-    } else if (keyword == "vertex") {
-      if (!in_loop) throw InputError(file.string(), field, "'vertex' outside 'outer loop'");
-      std::array<double, 3> v{};
-      for (int k = 0; k < 3; ++k) {
-        std::string_view token;
-        if (!next_token(&rest, &token) || !parse_double(token, &v[k])) {
-          throw InputError(file.string(), field, "a vertex needs three numbers");
-        }
-        if (!std::isfinite(v[k])) throw InputError(file.string(), field, "non-finite vertex coordinate");
-      }
-      polygon.push_back(welder.add(v[0], v[1], v[2]));
-    } else if (keyword == "endloop") {
-      if (!in_loop) throw InputError(file.string(), field, "'endloop' without 'outer loop'");
-      if (polygon.size() < 3) throw InputError(file.string(), field, "a facet needs at least 3 vertices");
-      fan(polygon, &raw.triangles);
-      in_loop = false;
-    }
-    // solid, facet normal, endfacet, endsolid: structure only.
-  }
-  if (in_loop) throw InputError(file.string(), line_field(loop_line), "file ends inside this facet's loop");
-  return raw;
-}
-
-RawMesh read_stl(const std::filesystem::path& file, std::string_view bytes) {
-  if (bytes.size() >= 84) {
-    std::uint32_t n = 0;
-    std::array<unsigned char, 4> b{};
-    std::memcpy(b.data(), bytes.data() + 80, 4);
-    if constexpr (std::endian::native == std::endian::big) std::reverse(b.begin(), b.end());
-    n = std::bit_cast<std::uint32_t>(b);
-    // A binary file's size is exact; an ascii file can begin with "solid" and so can a
-    // binary header, so the size decides first.
-    if (bytes.size() == 84 + 50 * static_cast<std::uint64_t>(n)) return read_stl_binary(file, bytes, n);
-  }
-  // Ascii if it says so and looks like text: binary facets almost always hold zero bytes.
-  std::string_view rest = bytes, first;
-  const bool has_nul = bytes.substr(0, 4096).find('\0') != std::string_view::npos;
-  if (next_token(&rest, &first) && first == "solid" && !has_nul) return read_stl_ascii(file, bytes);
-  if (bytes.size() < 84) throw InputError(file.string(), "header", "too short for a binary STL and not ascii");
-  std::uint32_t n = 0;
-  std::memcpy(&n, bytes.data() + 80, 4);
-  throw InputError(file.string(), "facets",
-                   "binary STL of " + std::to_string(bytes.size()) + " bytes, but its header declares " +
-                       std::to_string(n) + " facets (" + std::to_string(84 + 50 * static_cast<std::uint64_t>(n)) +
-                       " bytes): truncated or corrupt");
-}
-
-// ---------------------------------------------------------------------------------------------
-// OFF
-
-RawMesh read_off(const std::filesystem::path& file, std::string_view text) {
-  LineReader lines(text);
-  std::string_view line;
-  // The next non-empty line with comments removed; false at the end of the file.
-  const auto next_content = [&](std::string_view* content) {
-    while (lines.next(&line)) {
-      std::string_view rest = strip_comment(line, '#'), probe = rest, token;
-      if (next_token(&probe, &token)) { *content = rest; return true; }
-    }
+  std::size_t i = 0;
+  const auto take = [&](std::string_view line) {
+    if (i < lines.size() && lines[i] == line) { ++i; return true; }
     return false;
   };
-  std::string_view content, token;
-  if (!next_content(&content) || !next_token(&content, &token) || token.size() < 3 ||
-      token.substr(token.size() - 3) != "OFF") {
-    throw InputError(file.string(), "line 1", "not an OFF file (no 'OFF' header)");
-  }
-  if (token.find('4') != std::string_view::npos || token.find('n') != std::string_view::npos) {
-    throw InputError(file.string(), line_field(lines.line_number()), "only 3-D OFF files are supported");
-  }
-  // The counts may follow the keyword on the same line or come on the next.
-  std::array<std::int64_t, 2> counts{};
-  for (int k = 0; k < 2; ++k) {
-    while (!next_token(&content, &token)) {
-      if (!next_content(&content)) throw InputError(file.string(), "header", "file ends before the vertex/face counts");
-    }
-    if (!parse_int(token, &counts[k]) || counts[k] < 0) {
-      throw InputError(file.string(), line_field(lines.line_number()), "expected vertex and face counts");
-    }
-  }
-  const std::int64_t nv = counts[0], nf = counts[1];
-  RawMesh raw;
-  raw.xyz.reserve(3 * static_cast<std::size_t>(std::min<std::int64_t>(nv, 1 << 24)));
-  for (std::int64_t i = 0; i < nv; ++i) {
-    if (!next_content(&content)) {
-      throw InputError(file.string(), "vertices", "file ends after " + std::to_string(i) + " of " + std::to_string(nv) + " vertices");
-    }
-    for (int k = 0; k < 3; ++k) {
-      double value = 0.0;
-      if (!next_token(&content, &token) || !parse_double(token, &value)) {
-        throw InputError(file.string(), line_field(lines.line_number()), "a vertex needs three numbers");
-      }
-      if (!std::isfinite(value)) throw InputError(file.string(), line_field(lines.line_number()), "non-finite vertex coordinate");
-      raw.xyz.push_back(value);
-    }
-  }
-  std::vector<std::int32_t> polygon;
-  for (std::int64_t i = 0; i < nf; ++i) {
-    if (!next_content(&content)) {
-      throw InputError(file.string(), "faces", "file ends after " + std::to_string(i) + " of " + std::to_string(nf) + " faces");
-    }
-    const std::string field = line_field(lines.line_number());
-    std::int64_t n = 0;
-    if (!next_token(&content, &token) || !parse_int(token, &n) || n < 3) {
-      throw InputError(file.string(), field, "a face needs a vertex count of at least 3");
-    }
-    polygon.clear();
-    for (std::int64_t k = 0; k < n; ++k) {
-      std::int64_t index = 0;
-      if (!next_token(&content, &token) || !parse_int(token, &index)) {
-        throw InputError(file.string(), field, "expected " + std::to_string(n) + " vertex indices");
-      }
-      if (index < 0 || index >= nv) {
-        throw InputError(file.string(), field, "vertex index " + std::to_string(index) + " out of range [0, " + std::to_string(nv) + ")");
-      }
-      polygon.push_back(static_cast<std::int32_t>(index));
-    }
-    fan(polygon, &raw.triangles);  // anything after the indices is a colour: ignored
-  }
-  return raw;
+  if (!take("format binary_little_endian 1.0")) return std::nullopt;
+  while (i < lines.size() && lines[i].rfind("comment ", 0) == 0) ++i;
+  constexpr std::string_view kElement = "element vertex ";
+  if (i == lines.size() || lines[i].rfind(kElement, 0) != 0) return std::nullopt;
+  OwnCloudLayout layout;
+  const std::string_view count = lines[i++].substr(kElement.size());
+  const auto [ptr, ec] = std::from_chars(count.data(), count.data() + count.size(), layout.count);
+  if (ec != std::errc() || ptr != count.data() + count.size()) return std::nullopt;
+  if (!take("property float x") || !take("property float y") || !take("property float z")) return std::nullopt;
+  layout.normals = take("property float nx");
+  if (layout.normals && (!take("property float ny") || !take("property float nz"))) return std::nullopt;
+  layout.counts = take("property ushort scan_count");
+  if (i != lines.size()) return std::nullopt;
+  layout.body = end + 12;
+  return layout;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Writing
+template <typename T>
+T get_le(const char* p) {
+  std::array<char, sizeof(T)> b;
+  std::memcpy(b.data(), p, sizeof(T));
+  if constexpr (std::endian::native == std::endian::big) std::reverse(b.begin(), b.end());
+  return std::bit_cast<T>(b);
+}
+
+PointSet read_own_cloud(std::string_view bytes, const OwnCloudLayout& layout, const std::string& name) {
+  const std::size_t held = bytes.size() - layout.body, stride = layout.stride();
+  if (layout.count > held / stride || held != layout.count * stride) {
+    throw InputError(name, "element vertex",
+                     "the header declares " + std::to_string(layout.count) + " vertices of " +
+                         std::to_string(stride) + " bytes, but " + std::to_string(held) +
+                         " bytes follow it: truncated or corrupt");
+  }
+  PointSet points(layout.count, layout.normals, layout.counts);
+  const char* p = bytes.data() + layout.body;
+  for (std::size_t i = 0; i < layout.count; ++i) {
+    const auto c = static_cast<Eigen::Index>(i);
+    for (int k = 0; k < 3; ++k, p += 4) points.mutable_xyz()(k, c) = get_le<float>(p);
+    if (!points.xyz().col(c).allFinite()) throw InputError(name, "vertex " + std::to_string(i), "non-finite coordinate");
+    if (layout.normals) {
+      for (int k = 0; k < 3; ++k, p += 4) points.mutable_normals()(k, c) = get_le<float>(p);
+    }
+    if (layout.counts) { points.mutable_scan_count()[i] = get_le<std::uint16_t>(p); p += 2; }
+  }
+  return points;
+}
+
+/// The vertices of every mesh of `scene`, in mesh order, with normals if every mesh has them.
+PointSet points_of(const aiScene& scene, const std::string& name) {
+  std::size_t n = 0;
+  bool normals = scene.mNumMeshes > 0;
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    n += scene.mMeshes[m]->mNumVertices;
+    normals = normals && scene.mMeshes[m]->HasNormals();
+  }
+  PointSet points(n, normals);
+  Eigen::Index j = 0;
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    const aiMesh& mesh = *scene.mMeshes[m];
+    for (unsigned i = 0; i < mesh.mNumVertices; ++i, ++j) {
+      const aiVector3D& p = mesh.mVertices[i];
+      points.mutable_xyz().col(j) << p.x, p.y, p.z;
+      if (!points.xyz().col(j).allFinite()) {
+        throw InputError(name, "vertex " + std::to_string(j), "non-finite coordinate");
+      }
+      if (normals) points.mutable_normals().col(j) << mesh.mNormals[i].x, mesh.mNormals[i].y, mesh.mNormals[i].z;
+    }
+  }
+  return points;
+}
+
+/// A point cloud from its bytes: write_ply_points's own layout directly, anything else through
+/// `read` (an assimp call without post-processing: ValidateDataStructure refuses a mesh
+/// without faces, which a point cloud is).
+template <typename Read>
+PointSet points_from_bytes(std::string_view bytes, const std::string& name, Read read) {
+  if (const std::optional<OwnCloudLayout> layout = own_cloud_layout(bytes)) return read_own_cloud(bytes, *layout, name);
+  refuse_ply_without_end_header(bytes, name);
+  Assimp::Importer importer;
+  return points_of(*read_with(&importer, name, read), name);
+}
 
 template <typename T>
 void put_le(std::string* out, T value) {
@@ -708,40 +330,51 @@ void put_le(std::string* out, T value) {
   out->append(b.data(), b.size());
 }
 
+
 }  // namespace
 
+bool is_mesh_format_supported(const std::filesystem::path& file) {
+  const std::string extension = file.extension().string();
+  return extension.size() > 1 && Assimp::Importer().IsExtensionSupported(extension);
+}
+
 TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
-  const std::string extension = lower(file.extension().string());
-  if (extension != ".ply" && extension != ".obj" && extension != ".stl" && extension != ".off") {
+  check_is_file(file);
+  if (!is_mesh_format_supported(file)) {
     throw InputError(file.string(), "", "unknown mesh format '" + file.extension().string() +
-                                            "' (expected .ply, .obj, .stl or .off)");
+                                            "' (not one assimp reads, such as .ply, .obj, .stl, .off, .gltf)");
   }
-  const std::string bytes = read_whole_file(file);
-  RawMesh raw;
-  if (extension == ".ply") raw = std::move(read_ply(file, bytes, /*want_faces=*/true).mesh);
-  else if (extension == ".obj") raw = read_obj(file, bytes);
-  else if (extension == ".stl") raw = read_stl(file, bytes);
-  else raw = read_off(file, bytes);
-  return finish(file, raw, scale);
+  refuse_ply_without_end_header(head_or_whole_ply(file), file.string());
+  Assimp::Importer importer;
+  const aiScene* scene = read_with(&importer, file.string(), [&](Assimp::Importer* i) {
+    return i->ReadFile(file.string(), kMeshSteps);
+  });
+  return flatten(*scene, file.string(), scale);
+}
+
+TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& format,
+                                   const std::string& name, double scale) {
+  refuse_ply_without_end_header(bytes, name);
+  Assimp::Importer importer;
+  const aiScene* scene = read_with(&importer, name, [&](Assimp::Importer* i) {
+    return i->ReadFileFromMemory(bytes.data(), bytes.size(), kMeshSteps, format.c_str());
+  });
+  return flatten(*scene, name, scale);
 }
 
 PointSet load_ply_points(const std::filesystem::path& file) {
-  const std::string bytes = read_whole_file(file);
-  const PlyContent content = read_ply(file, bytes, /*want_faces=*/false);
-  const std::size_t n = content.mesh.num_vertices();
-  PointSet points(n, !content.normals.empty(), !content.counts.empty());
-  for (std::size_t i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) {
-      const float value = static_cast<float>(content.mesh.xyz[3 * i + k]);
-      if (!std::isfinite(value)) throw InputError(file.string(), "vertex " + std::to_string(i), "coordinate out of float range");
-      points.mutable_xyz()(k, static_cast<Eigen::Index>(i)) = value;
-      if (points.has_normals()) {
-        points.mutable_normals()(k, static_cast<Eigen::Index>(i)) = static_cast<float>(content.normals[3 * i + k]);
-      }
-    }
-  }
-  if (points.has_counts()) points.mutable_scan_count() = content.counts;
-  return points;
+  check_is_file(file);
+  std::ifstream in(file, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw InputError(file.string(), "", "read error");
+  return points_from_bytes(bytes, file.string(),
+                           [&](Assimp::Importer* i) { return i->ReadFile(file.string(), 0); });
+}
+
+PointSet load_ply_points_from_memory(std::string_view bytes, const std::string& name) {
+  return points_from_bytes(bytes, name, [&](Assimp::Importer* i) {
+    return i->ReadFileFromMemory(bytes.data(), bytes.size(), 0, "ply");
+  });
 }
 
 void write_ply_mesh(const std::filesystem::path& file, const TriangleMesh& mesh) {

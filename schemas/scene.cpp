@@ -1,9 +1,10 @@
 #include "schemas/scene.h"
 
 #include <algorithm>
-#include <cctype>
+#include <memory>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <system_error>
 
 #include <nlohmann/json.hpp>
@@ -11,6 +12,7 @@
 #include "schemas/embedded_schemas.h"
 #include "schemas/error.h"
 #include "schemas/json_schema.h"
+#include "schemas/mesh_io.h"
 #include "schemas/pose_json.h"
 
 namespace insitu {
@@ -153,10 +155,13 @@ ScannerConfig scanner_from_json(const json& j, const std::string& file) {
   return s;
 }
 
-bool is_mesh_extension(std::string ext) {
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return ext == ".ply" || ext == ".obj" || ext == ".stl" || ext == ".off";
+// The message of an InputError from load_mesh without its "FILE: " prefix (and field, if any),
+// to be told again under the scene file and the JSON path of the mesh's "file" key.
+std::string reason_of(const InputError& e) {
+  std::string what = e.what();
+  const std::string prefix = e.file().empty() ? std::string() : e.file() + ": ";
+  if (what.rfind(prefix, 0) == 0) what.erase(0, prefix.size());
+  return what;
 }
 
 Shape shape_from_json(const json& j, const std::string& file, const std::string& json_path,
@@ -183,10 +188,10 @@ Shape shape_from_json(const json& j, const std::string& file, const std::string&
     const fs::path absolute = fs::absolute(resolved, ec);
     if (!ec) resolved = absolute;
     resolved = resolved.lexically_normal();
-    if (!is_mesh_extension(resolved.extension().string())) {
+    if (!is_mesh_format_supported(resolved)) {
       throw InputError(file, file_path,
                        "unsupported mesh format \"" + resolved.extension().string() +
-                           "\" (expected .ply, .obj, .stl or .off)");
+                           "\" (not one assimp reads, such as .ply, .obj, .stl, .off, .gltf)");
     }
     if (!fs::exists(resolved, ec)) {
       throw InputError(file, file_path, "mesh file not found, tried \"" + resolved.string() + "\"");
@@ -196,6 +201,11 @@ Shape shape_from_json(const json& j, const std::string& file, const std::string&
     }
     shape.mesh_file = resolved;
     if (mesh.contains("scale")) shape.mesh_scale = number(mesh["scale"], file, json_path + "/mesh/scale");
+    try {
+      shape.mesh = std::make_shared<const TriangleMesh>(load_mesh(resolved, shape.mesh_scale));
+    } catch (const InputError& e) {
+      throw InputError(file, file_path, "cannot read \"" + resolved.string() + "\": " + reason_of(e));
+    }
   }
   if (j.contains("pose")) shape.X_WO = pose_from_json_rpy_deg(j["pose"], file, json_path + "/pose");
   return shape;
@@ -217,6 +227,24 @@ std::vector<Shape> shapes_from_json(const json& doc, const char* key, const std:
 }
 
 }  // namespace
+
+const TriangleMesh& Shape::mesh_triangles() const {
+  if (!mesh) {
+    throw std::logic_error("mesh shape " + (json_path.empty() ? mesh_file.string() : json_path) +
+                           " has no triangles: its file was never read (load_scene or mesh_shape)");
+  }
+  return *mesh;
+}
+
+Shape mesh_shape(const std::filesystem::path& file, double scale, const Pose& X_WO) {
+  Shape shape;
+  shape.kind = Shape::Kind::kMesh;
+  shape.X_WO = X_WO;
+  shape.mesh_file = file;
+  shape.mesh_scale = scale;
+  shape.mesh = std::make_shared<const TriangleMesh>(load_mesh(file, scale));
+  return shape;
+}
 
 Scene parse_scene(const std::string& json_text, const std::filesystem::path& file) {
   const std::string f = file.string();

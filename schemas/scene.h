@@ -3,6 +3,7 @@
 /// The scene file of contract §2, loaded and validated into config structs.
 
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include "schemas/pose.h"
 #include "schemas/robot_config.h"
 #include "schemas/scanner_config.h"
+#include "schemas/triangle_mesh.h"
 
 namespace insitu {
 
@@ -25,7 +27,15 @@ struct Shape {
   std::filesystem::path mesh_file;  ///< kMesh: resolved against the scene file's folder, made
                                     ///< absolute and lexically normal; it existed at loading
   double mesh_scale = 1.0;          ///< kMesh: applied to the vertices before X_WO
+  /// kMesh: the triangles of mesh_file (load_mesh(mesh_file, mesh_scale)), in O, already
+  /// scaled. Read once, when the scene is loaded; copies of the scene share it, and the
+  /// simulator, the clearance check and the surface sampler all take the triangles from here.
+  std::shared_ptr<const TriangleMesh> mesh;
   std::string json_path;            ///< where it was declared, e.g. "/objects/2", for messages
+
+  /// kMesh: *mesh. @throws std::logic_error if it was never read (a kMesh Shape built in code
+  ///        without mesh_shape()).
+  const TriangleMesh& mesh_triangles() const;
 };
 
 struct WorkspaceConfig {
@@ -44,10 +54,14 @@ struct Scene {
   std::vector<Shape> obstacles;  ///< the rest of the true environment
 };
 
+/// A kMesh shape of `file` (read now with load_mesh(file, scale)) at X_WO, for scenes built in
+/// code (tests, benchmarks); json_path is empty. @throws InputError as load_mesh.
+Shape mesh_shape(const std::filesystem::path& file, double scale = 1.0, const Pose& X_WO = Pose::Identity());
+
 /// Loads and validates a scene file: JSON syntax, the JSON Schema schemas/scene.schema.json
 /// (unknown keys, types, ranges), then semantic checks (object_bbox inside the workspace,
-/// min < max, mesh files exist, a preset name or a complete DH table). Mesh files are only
-/// checked for existence here; the simulator reads them.
+/// min < max, a preset name or a complete DH table), and reads every mesh file (once: each
+/// mesh shape holds its triangles, Shape::mesh).
 /// Degrees become radians; absent keys take the defaults of contract §2 (the struct defaults);
 /// a preset's home is replaced by "home_deg" if given, an explicit DH table's home is all zeros.
 /// @throws InputError naming the file and the JSON path of the first problem (messages of
@@ -58,7 +72,8 @@ struct Scene {
 ///           /robot/joint_limits_deg/2: lo must be less than hi, got [90, -90]
 ///           /robot/home_deg/2: 190 deg is outside joint 3's limits [-180, 180] deg
 ///           /objects/0/mesh/file: mesh file not found, tried "/abs/path/meshes/nope.ply"
-///           /objects/0/mesh/file: unsupported mesh format ".xyz" (expected .ply, .obj, .stl or .off)
+///           /objects/0/mesh/file: unsupported mesh format ".xyz" (not one assimp reads, ...)
+///           /objects/0/mesh/file: cannot read "/abs/path/meshes/cut.ply": assimp: REASON
 ///         and, for an unreadable file, "FILE: cannot open the scene file: no such file").
 Scene load_scene(const std::filesystem::path& file);
 

@@ -10,7 +10,6 @@
 
 #include "kernels/ur_kinematics.h"
 #include "schemas/error.h"
-#include "schemas/mesh_io.h"
 
 namespace insitu {
 namespace {
@@ -61,7 +60,7 @@ std::shared_ptr<fcl::CollisionGeometryd> make_geometry(const Shape& shape,
       positive(shape.radius_m, "sphere radius");
       return std::make_shared<fcl::Sphered>(shape.radius_m);
     case Shape::Kind::kMesh: {
-      const TriangleMesh mesh = load_mesh(shape.mesh_file, shape.mesh_scale);
+      const TriangleMesh& mesh = shape.mesh_triangles();
       std::vector<fcl::Vector3d> vertices(mesh.num_vertices());
       for (int i = 0; i < mesh.num_vertices(); ++i) {
         vertices[i] = mesh.vertices.col(i).cast<double>();

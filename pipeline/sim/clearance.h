@@ -26,7 +26,7 @@ struct ClearanceQuery {
 
 /// The arm's capsules (kernels/arm_geometry.h, with the scene's robot and scanner mount) against
 /// every shape of the scene, with FCL: boxes, cylinders and spheres as FCL primitives, meshes
-/// (read with load_mesh, scaled, posed) as BVHs of OBBRSS.
+/// (the scene's triangles, Shape::mesh, posed) as BVHs of OBBRSS.
 ///
 /// Which capsules count: every one but kCapsuleShoulderColumn. That capsule lies on the joint-1
 /// axis, so no joint moves it: it always rests on the mounting surface (in a scene, the floor or
@@ -47,8 +47,9 @@ struct ClearanceQuery {
 /// Immutable after construction; the queries keep no state between calls.
 class TrueClearance {
  public:
-  /// @throws InputError naming the mesh file if a mesh cannot be read (from load_mesh), or
-  ///         the scene file and the shape's json_path for a non-positive size or radius.
+  /// @throws InputError naming the scene file and the shape's json_path for a non-positive
+  ///         size or radius. @throws std::logic_error for a mesh shape whose triangles were
+  ///         never read.
   explicit TrueClearance(const Scene& scene);
   ~TrueClearance();
   TrueClearance(TrueClearance&&) noexcept;

@@ -9,7 +9,6 @@
 
 #include <Eigen/Geometry>
 
-#include "schemas/mesh_io.h"
 
 namespace insitu {
 namespace {
@@ -95,7 +94,7 @@ void add_patches(const Shape& shape, int object, std::vector<Patch>* patches) {
       break;
     }
     case Shape::Kind::kMesh: {
-      const TriangleMesh mesh = load_mesh(shape.mesh_file, shape.mesh_scale);
+      const TriangleMesh& mesh = shape.mesh_triangles();
       for (int t = 0; t < mesh.num_triangles(); ++t) {
         const Eigen::Vector3d a = X * mesh.vertices.col(mesh.triangles(0, t)).cast<double>();
         const Eigen::Vector3d b = X * mesh.vertices.col(mesh.triangles(1, t)).cast<double>();

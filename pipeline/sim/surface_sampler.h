@@ -82,15 +82,15 @@ std::vector<Eigen::Vector3d> escape_directions(double breakdown_angle_rad, int c
 /// samples, capped by max_samples; a primitive's faces, caps and sides, a mesh's triangles,
 /// each picked with probability proportional to its area) and decides (a) and (b) for each
 /// with `world` (which must be World(scene)). Boxes, spheres and cylinders are sampled
-/// exactly; meshes are read with load_mesh (scaled, posed by X_WO). Deterministic for a
-/// given scene and config at any thread count (the rays run in parallel, one result each).
-/// @throws InputError for an unreadable mesh (as load_mesh).
+/// exactly; meshes by the triangles the scene read (Shape::mesh, posed by X_WO). Deterministic
+/// for a given scene and config at any thread count (the rays run in parallel, one result each).
+/// @throws std::logic_error for a mesh shape whose triangles were never read.
 /// @throws std::invalid_argument naming the key if `config` is not valid.
 SurfaceSamples sample_object_surfaces(const Scene& scene, const World& world,
                                       const SurfaceSamplingConfig& config = {},
                                       Parallelism parallelism = {});
 
-/// Total true surface area (m^2) of scene.objects (mesh files read with load_mesh).
+/// Total true surface area (m^2) of scene.objects (meshes: Shape::mesh).
 double object_surface_area_m2(const Scene& scene);
 
 }  // namespace insitu

@@ -11,7 +11,6 @@
 #include <Eigen/Geometry>
 
 #include "schemas/error.h"
-#include "schemas/mesh_io.h"
 
 namespace insitu {
 namespace {
@@ -504,7 +503,7 @@ struct World::Impl {
       }
       case Shape::Kind::kMesh: {
         if (!(shape.mesh_scale > 0.0) || !std::isfinite(shape.mesh_scale)) throw bad("mesh scale must be positive");
-        const TriangleMesh mesh = load_mesh(shape.mesh_file, shape.mesh_scale);
+        const TriangleMesh& mesh = shape.mesh_triangles();
         std::vector<Eigen::Vector3d> v(static_cast<std::size_t>(mesh.num_vertices()));
         for (int i = 0; i < mesh.num_vertices(); ++i) v[i] = X * mesh.vertices.col(i).cast<double>();
         std::vector<Eigen::Vector3i> t(static_cast<std::size_t>(mesh.num_triangles()));

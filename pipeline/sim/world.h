@@ -41,10 +41,11 @@ struct Hit {
 /// neither copies nor moves: SimScanner and others keep a pointer to it, so it stays put.
 class World {
  public:
-  /// Builds the BVH of every object and obstacle of `scene` (meshes read with load_mesh, then
-  /// scaled by Shape::mesh_scale and posed by Shape::X_WO).
-  /// @throws InputError naming the mesh file for an unreadable mesh, or the scene file and
-  ///         the shape's json_path for a non-positive size or radius.
+  /// Builds the BVH of every object and obstacle of `scene` (a mesh's triangles as the scene
+  /// read them, Shape::mesh, already scaled, posed by Shape::X_WO; no file is read here).
+  /// @throws InputError naming the scene file and the shape's json_path for a non-positive
+  ///         size, radius or mesh scale.
+  /// @throws std::logic_error for a mesh shape whose triangles were never read.
   /// @throws std::runtime_error if Embree fails.
   explicit World(const Scene& scene);
   ~World();

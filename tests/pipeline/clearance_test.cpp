@@ -7,7 +7,10 @@
 
 #include <gtest/gtest.h>
 
+#include "pipeline/sim/surface_sampler.h"
+#include "pipeline/sim/world.h"
 #include "schemas/error.h"
+#include "schemas/scene.h"
 #include "tests/support/shapes.h"
 
 namespace insitu {
@@ -134,10 +137,7 @@ TEST(TrueClearance, MeshMatchesTheSameBox) {
     for (const auto& f : faces) out << "3 " << f[0] << ' ' << f[1] << ' ' << f[2] << '\n';
   }
   Scene scene = ur5e_scene();
-  Shape mesh;
-  mesh.kind = Shape::Kind::kMesh;
-  mesh.mesh_file = file;
-  mesh.mesh_scale = 0.2;  // a 0.2 m cube
+  Shape mesh = mesh_shape(file, 0.2);  // a 0.2 m cube
   mesh.X_WO.translation() = Eigen::Vector3d(0.3 + 0.1, -kD4, 0.35);
   scene.objects.push_back(mesh);
   const TrueClearance clearance(scene);
@@ -148,6 +148,42 @@ TEST(TrueClearance, MeshMatchesTheSameBox) {
   EXPECT_TRUE(touching.in_collision(kUpright));
   EXPECT_LE(touching.min_distance_m(kUpright), 0.0);
   std::filesystem::remove_all(dir);
+}
+
+// The scene reads its mesh file once: with the file gone after load_scene(), the simulated
+// world, the clearance check and the surface sampler are all built from the scene's triangles
+// and give the 0.2 m cube's analytic answers.
+TEST(TrueClearance, SceneMeshIsReadOnceByTheScene) {
+  const auto dir = std::filesystem::temp_directory_path() / "insitu_clearance_read_once_test";
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream out(dir / "cube.obj");  // the unit cube centred at the origin, outward quads
+    for (int i = 0; i < 8; ++i) {
+      out << "v " << ((i & 1) ? 0.5 : -0.5) << ' ' << ((i & 2) ? 0.5 : -0.5) << ' '
+          << ((i & 4) ? 0.5 : -0.5) << '\n';
+    }
+    out << "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n";
+  }
+  {
+    std::ofstream out(dir / "scene.json");
+    out << R"({"name": "cube", "robot": {"preset": "ur5e"},
+      "workspace": {"min": [-1, -1, 0], "max": [1, 1, 1]},
+      "object_bbox": {"min": [0.2, -0.4, 0.2], "max": [0.6, 0.2, 0.6]},
+      "objects": [{"mesh": {"file": "cube.obj", "scale": 0.2}, "pose": {"xyz": [0.4, -0.1333, 0.35]}}]})";
+  }
+  const Scene scene = load_scene(dir / "scene.json");
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(scene.objects.size(), 1u);
+  ASSERT_NE(scene.objects[0].mesh, nullptr);
+  EXPECT_EQ(scene.objects[0].mesh->num_triangles(), 12);
+
+  const World world(scene);
+  Hit hit;
+  ASSERT_TRUE(world.cast({0.4, -kD4, 1.0}, {0, 0, -1}, 2.0, &hit));
+  EXPECT_NEAR(hit.distance_m, 1.0 - 0.45, 1e-6);  // the top face at z = 0.35 + 0.1
+  const TrueClearance clearance(scene);
+  EXPECT_NEAR(clearance.min_distance_m(kUpright), 0.3 - kUpperArmRadius, kDistanceTolerance_m);
+  EXPECT_NEAR(sample_object_surfaces(scene, world).area_m2, 6 * 0.2 * 0.2, 1e-6);
 }
 
 TEST(TrueClearance, EmptySceneAndBadShapes) {

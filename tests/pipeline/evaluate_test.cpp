@@ -232,14 +232,10 @@ TEST(SurfaceSampler, MeshesAreSeenFromEitherSide) {
 
   Scene scene = empty_scene();
   scene.obstacles.push_back(box({0.6, 0.6, 0.02}, {0.1, 0.1, -0.01}));  // under the sheet only
-  Shape m;
-  m.kind = Shape::Kind::kMesh;
-  m.mesh_file = dir / "sheet.ply";
-  m.mesh_scale = 0.2;
-  scene.objects.push_back(m);
-  m.mesh_file = dir / "cube_inside_out.ply";
-  m.X_WO.translation() << 1, 0, 0;
-  scene.objects.push_back(m);
+  scene.objects.push_back(mesh_shape(dir / "sheet.ply", 0.2));
+  Pose X = Pose::Identity();
+  X.translation() << 1, 0, 0;
+  scene.objects.push_back(mesh_shape(dir / "cube_inside_out.ply", 0.2, X));
   const World world(scene);
   const SurfaceSamples samples = sample_object_surfaces(scene, world);
   EXPECT_NEAR(samples.area_m2, 0.04 + 6 * 0.04, 1e-7);  // the mesh is scaled in float
@@ -256,11 +252,9 @@ Scene mixed_scene() {
   Pose X = Pose::Identity();
   X.translation() << 0.3, -0.2, 0.1;
   scene.objects.push_back(cylinder(0.04, 0.2, X));
-  Shape mug;
-  mug.kind = Shape::Kind::kMesh;
-  mug.mesh_file = std::filesystem::path(INSITU_DATASETS_DIR) / "meshes" / "mug.ply";
-  mug.X_WO.translation() << -0.3, -0.3, 0.0;
-  scene.objects.push_back(mug);
+  Pose X_mug = Pose::Identity();
+  X_mug.translation() << -0.3, -0.3, 0.0;
+  scene.objects.push_back(mesh_shape(std::filesystem::path(INSITU_DATASETS_DIR) / "meshes" / "mug.ply", 1.0, X_mug));
   return scene;
 }
 

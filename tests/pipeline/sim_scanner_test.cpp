@@ -526,11 +526,7 @@ Scene mixed_scene(const std::filesystem::path& mesh_file) {
   can.X_WO.translation() << -0.4, 0.3, 0.15;
   scene.obstacles.push_back(can);
   if (!mesh_file.empty()) {
-    Shape mesh;
-    mesh.kind = Shape::Kind::kMesh;
-    mesh.mesh_file = mesh_file;
-    mesh.mesh_scale = 0.2;
-    mesh.X_WO = pose_from_xyz_rpy_deg({0.3, -0.4, 0.1}, {0, 0, 30});
+    const Shape mesh = mesh_shape(mesh_file, 0.2, pose_from_xyz_rpy_deg({0.3, -0.4, 0.1}, {0, 0, 30}));
     scene.obstacles.push_back(mesh);
   }
   return scene;
@@ -562,12 +558,8 @@ TEST_F(SimScannerFileTest, MeshCubeGivesTheAnalyticBoxRanges) {
   const Pose X_WS = scanner_pose();
   const Eigen::Vector3d size(0.4, 0.3, 0.5);
   Pose X_SB = pose_from_xyz_rpy_deg({0.05, -0.03, 1.0}, {25, 35, -10});  // three faces in view
-  Shape mesh;
-  mesh.kind = Shape::Kind::kMesh;
-  mesh.mesh_file = write_cube_off();
   // The mesh is the unit cube scaled by 0.4; for the other extents the box shape is used.
-  mesh.mesh_scale = 0.4;
-  mesh.X_WO = X_WS * X_SB;
+  const Shape mesh = mesh_shape(write_cube_off(), 0.4, X_WS * X_SB);
   for (const bool as_mesh : {true, false}) {
     SCOPED_TRACE(as_mesh ? "mesh" : "box");
     Scene scene;

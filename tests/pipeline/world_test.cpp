@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -197,12 +198,14 @@ TEST(WorldTest, RejectsBadShapes) {
   } catch (const InputError& e) {
     EXPECT_STREQ(e.what(), "scene.json: /objects/0: sphere radius must be positive");
   }
+  // A mesh shape whose file was never read (the scene reads it, World does not): a bug of
+  // whoever built the scene, not bad input.
   Scene with_mesh;
   Shape mesh;
   mesh.kind = Shape::Kind::kMesh;
   mesh.mesh_file = "/nonexistent/chair.ply";
   with_mesh.obstacles.push_back(mesh);
-  EXPECT_THROW(World{with_mesh}, InputError);
+  EXPECT_THROW(World{with_mesh}, std::logic_error);
 }
 
 TEST(WorldTest, EmptySceneMissesEverything) {

@@ -1,6 +1,7 @@
-// Mesh reading and writing. Every file here is written by the test itself, byte by byte, from a
-// cube (or tetrahedron) defined below; the loaded geometry is compared with that definition
-// and with the solid's volume (divergence theorem), not with the reader's own output.
+// Mesh reading (through assimp) and writing. Every file here but the bundled meshes is written
+// by the test itself, byte by byte, from a cube (or tetrahedron) defined below; the loaded
+// geometry is compared with that definition and with the solid's volume (divergence theorem),
+// the bundled meshes with their own bytes, never with the reader's own output.
 
 #include "schemas/mesh_io.h"
 
@@ -15,6 +16,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <regex>
 #include <string>
 #include <vector>
@@ -209,7 +211,7 @@ std::string cube_obj() {
       std::snprintf(buf, sizeof buf, forms[f % 3].c_str(), index);
       s += std::string(" ") + buf;
     }
-    s += "  # face " + std::to_string(f) + "\n";
+    s += "\n";  // no trailing comment: assimp 5.2 refuses one after a face ("Invalid face index")
   }
   return s;
 }
@@ -275,10 +277,19 @@ TEST_F(MeshIoTest, EveryFormatLoadsTheSameCube) {
     SCOPED_TRACE(name);
     const TriangleMesh mesh = load_mesh(write(name, content));
     EXPECT_EQ(mesh.num_triangles(), 12);
-    EXPECT_EQ(mesh.num_vertices(), 8);  // STL corners are welded
+    EXPECT_EQ(mesh.num_vertices(), 8);  // STL and OBJ corners are welded
     EXPECT_EQ(triangles_of(mesh), expected);
     EXPECT_NEAR(signed_volume(mesh), 1.0, 1e-6);
   }
+}
+
+TEST_F(MeshIoTest, FromMemoryWithAFormatHint) {
+  // A binary STL has no signature: the hint picks the reader.
+  const std::string stl = cube_stl_binary();
+  EXPECT_EQ(triangles_of(load_mesh_from_memory(stl, "stl", "cube bytes")), expected_cube_triangles());
+  EXPECT_EQ(triangles_of(load_mesh_from_memory(cube_off(), "off", "cube bytes", 2.0)), expected_cube_triangles(2.0));
+  expect_input_error([&] { load_mesh_from_memory(stl.substr(0, 100), "stl", "cut bytes"); }, "^cut bytes: assimp: ");
+  expect_input_error([&] { load_mesh_from_memory("", "ply", "no bytes"); }, "^no bytes: assimp: ");
 }
 
 TEST_F(MeshIoTest, ScaleMultipliesVertices) {
@@ -299,6 +310,94 @@ TEST_F(MeshIoTest, TetrahedronInPlyWithVertexIndexName) {
     for (int c = 0; c < 3; ++c) EXPECT_EQ(mesh.triangles(c, t), kTetraFaces[t][c]);
   }
   EXPECT_NEAR(signed_volume(mesh), 1.0 / 6.0, 1e-12);
+}
+
+// Standard base64 (RFC 4648) of `bytes`, for a glTF data URI.
+std::string base64(const std::string& bytes) {
+  static const char* kAlphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  for (std::size_t i = 0; i < bytes.size(); i += 3) {
+    std::uint32_t n = static_cast<std::uint8_t>(bytes[i]) << 16;
+    if (i + 1 < bytes.size()) n |= static_cast<std::uint8_t>(bytes[i + 1]) << 8;
+    if (i + 2 < bytes.size()) n |= static_cast<std::uint8_t>(bytes[i + 2]);
+    out += kAlphabet[(n >> 18) & 63];
+    out += kAlphabet[(n >> 12) & 63];
+    out += i + 1 < bytes.size() ? kAlphabet[(n >> 6) & 63] : '=';
+    out += i + 2 < bytes.size() ? kAlphabet[n & 63] : '=';
+  }
+  return out;
+}
+
+TEST_F(MeshIoTest, GltfNodesArePosedByTheirTransforms) {
+  // glTF 2.0, not a contract format: one tetrahedron mesh used by two nodes. Node 0 scales by 2
+  // and moves by (1, 2, 3); node 1, its child, moves by (0, 0, 10) within node 0. So the file
+  // holds the tetrahedron at p -> 2 p + (1, 2, 3) and at p -> 2 p + (1, 2, 23).
+  std::string buffer;
+  for (const auto& f : kTetraFaces) {
+    for (int v : f) put<std::uint16_t>(&buffer, static_cast<std::uint16_t>(v));
+  }
+  for (const auto& v : kTetraVertices) {
+    for (double c : v) put<float>(&buffer, static_cast<float>(c));
+  }
+  ASSERT_EQ(buffer.size(), 72u);
+  const std::string gltf = R"({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+    "nodes": [{"translation": [1, 2, 3], "scale": [2, 2, 2], "mesh": 0, "children": [1]},
+              {"translation": [0, 0, 10], "mesh": 0}],
+    "meshes": [{"primitives": [{"attributes": {"POSITION": 1}, "indices": 0}]}],
+    "buffers": [{"byteLength": 72, "uri": "data:application/octet-stream;base64,)" + base64(buffer) + R"("}],
+    "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 24},
+                    {"buffer": 0, "byteOffset": 24, "byteLength": 48}],
+    "accessors": [{"bufferView": 0, "componentType": 5123, "count": 12, "type": "SCALAR"},
+                  {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3",
+                   "min": [0, 0, 0], "max": [1, 1, 1]}]})";
+  const double scale = 0.5;
+  std::vector<Tri> expected;
+  for (double dz : {3.0, 23.0}) {
+    for (const auto& f : kTetraFaces) {
+      Tri t;
+      for (int c = 0; c < 3; ++c) {
+        const auto& v = kTetraVertices[f[c]];
+        const double p[3] = {2 * v[0] + 1, 2 * v[1] + 2, 2 * v[2] + dz};
+        for (int k = 0; k < 3; ++k) t[c][k] = static_cast<float>(p[k] * scale);
+      }
+      expected.push_back(canonical(t));
+    }
+  }
+  std::sort(expected.begin(), expected.end());
+  const TriangleMesh mesh = load_mesh(write("tetra.gltf", gltf), scale);
+  EXPECT_EQ(mesh.num_vertices(), 8);
+  EXPECT_EQ(triangles_of(mesh), expected);
+  EXPECT_NEAR(signed_volume(mesh), 2 * 8 * scale * scale * scale / 6.0, 1e-9);
+}
+
+// The bundled meshes read exactly as their bytes say (float x y z; uchar count, int indices):
+// the vertices in file order, the faces as listed. Scene outputs depend on it.
+TEST_F(MeshIoTest, BundledMeshesKeepTheirVerticesAndFaces) {
+  for (const char* name : {"mug.ply", "watering_can.ply"}) {
+    SCOPED_TRACE(name);
+    const fs::path file = fs::path(INSITU_DATASETS_DIR) / "meshes" / name;
+    std::ifstream in(file, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t body = bytes.find("end_header\n") + 11;
+    ASSERT_NE(bytes.find("format binary_little_endian 1.0\n"), std::string::npos);
+    const auto count_of = [&](const std::string& element) {
+      const std::size_t at = bytes.find("element " + element + " ");
+      return std::stoi(bytes.substr(at + 9 + element.size()));
+    };
+    const int nv = count_of("vertex"), nf = count_of("face");
+    Eigen::Matrix3Xf vertices(3, nv);
+    std::memcpy(vertices.data(), bytes.data() + body, 12 * static_cast<std::size_t>(nv));
+    Eigen::Matrix3Xi faces(3, nf);
+    std::size_t at = body + 12 * static_cast<std::size_t>(nv);
+    for (int f = 0; f < nf; ++f, at += 13) {
+      ASSERT_EQ(bytes[at], 3);
+      std::memcpy(faces.col(f).data(), bytes.data() + at + 1, 12);
+    }
+    ASSERT_EQ(at, bytes.size());
+    const TriangleMesh mesh = load_mesh(file);
+    EXPECT_EQ(mesh.vertices, vertices);
+    EXPECT_EQ(mesh.triangles, faces);
+  }
 }
 
 TEST_F(MeshIoTest, WritePlyMeshRoundTrip) {
@@ -334,6 +433,17 @@ TEST_F(MeshIoTest, WritePlyPointsRoundTrip) {
   EXPECT_EQ(back.xyz(), points.xyz());
   EXPECT_EQ(back.normals(), points.normals());
   EXPECT_EQ(back.scan_count(), points.scan_count());
+  // The layout on disk: each vertex record is 6 floats and a little-endian ushort.
+  std::ifstream in(p, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t body = bytes.find("end_header\n") + 11;
+  ASSERT_NE(bytes.find("property float nz\nproperty ushort scan_count\nend_header\n"), std::string::npos);
+  ASSERT_EQ(bytes.size(), body + 5 * 26);
+  for (int i = 0; i < 5; ++i) {
+    const auto lo = static_cast<std::uint8_t>(bytes[body + 26 * i + 24]);
+    const auto hi = static_cast<std::uint8_t>(bytes[body + 26 * i + 25]);
+    EXPECT_EQ(lo | hi << 8, 100 * i);
+  }
 
   PointSet bare(3);
   bare.mutable_xyz().setConstant(2.5f);
@@ -342,55 +452,128 @@ TEST_F(MeshIoTest, WritePlyPointsRoundTrip) {
   EXPECT_FALSE(bare_back.has_normals());
   EXPECT_FALSE(bare_back.has_counts());
   EXPECT_EQ(bare_back.xyz(), bare.xyz());
+
+  // An empty model (a run that saw nothing) reads back empty, with or without normals.
+  for (const bool normals : {false, true}) {
+    write_ply_points(p, PointSet(0, normals, true));
+    const PointSet none = load_ply_points(p);
+    EXPECT_EQ(none.size(), 0u);
+    EXPECT_EQ(none.has_normals(), normals);
+  }
 }
 
 TEST_F(MeshIoTest, MissingFileNamesTheFile) {
   const fs::path p = dir_ / "nowhere.ply";
   expect_input_error([&] { load_mesh(p); }, "nowhere\\.ply: .*not found");
-  expect_input_error([&] { load_ply_points(p); }, "nowhere\\.ply");
+  expect_input_error([&] { load_ply_points(p); }, "nowhere\\.ply: .*not found");
+  expect_input_error([&] { load_mesh(dir_); }, "is a folder");
 }
 
-TEST_F(MeshIoTest, TruncatedBinaryPly) {
+// assimp's own words follow "FILE: assimp: "; they are not checked beyond that. Each cut
+// must be refused, not read as a smaller mesh.
+TEST_F(MeshIoTest, TruncatedFiles) {
   const std::string full = cube_ply_binary(false);
-  // Cut inside the face list, and inside the vertices.
-  const fs::path in_faces = write("cut_faces.ply", full.substr(0, full.size() - 5));
-  expect_input_error([&] { load_mesh(in_faces); }, "cut_faces\\.ply: element face: file ends in face 5 of 6");
   const std::size_t header_size = full.find("end_header\n") + 11;
-  const fs::path in_vertices = write("cut_vertices.ply", full.substr(0, header_size + 12 * 3 + 4));
-  expect_input_error([&] { load_mesh(in_vertices); }, "cut_vertices\\.ply: element vertex: file ends in vertex 3 of 8");
-  const fs::path in_header = write("cut_header.ply", full.substr(0, 40));
-  expect_input_error([&] { load_mesh(in_header); }, "cut_header\\.ply: header: .*end_header");
+  // Not tested: an ascii PLY cut inside its face list, which assimp 5.2 reads without notice
+  // (the missing numbers repeat earlier ones), so no check of ours can see it.
+  const std::string ascii = cube_ply_ascii();
+  const std::size_t ascii_header = ascii.find("end_header\r\n") + 12;
+  for (const auto& [name, content] :
+       std::vector<std::pair<std::string, std::string>>{{"cut_faces.ply", full.substr(0, full.size() - 5)},
+                                                        {"cut_vertices.ply", full.substr(0, header_size + 12 * 3 + 4)},
+                                                        {"cut.stl", cube_stl_binary().substr(0, 84 + 50 * 5 + 7)},
+                                                        {"short.off", "OFF\n8 6 0\n0 0 0\n"},
+                                                        // assimp 5.2 aborts on it when asked to triangulate
+                                                        {"cut_ascii_vertices.ply", ascii.substr(0, ascii_header + 40)}}) {
+    SCOPED_TRACE(name);
+    expect_input_error([&] { load_mesh(write(name, content)); },
+                       "^" + (dir_ / name).string() + ": (assimp: .|a face without vertices: truncated)");
+  }
+}
+
+TEST_F(MeshIoTest, PointCloudsOfOtherLayoutsReadThroughAssimp) {
+  // An ascii PLY with doubles and an extra property, as another tool might write.
+  const std::string ply = "ply\nformat ascii 1.0\nelement vertex 2\nproperty double x\nproperty double y\n"
+                          "property double z\nproperty float nx\nproperty float ny\nproperty float nz\n"
+                          "property uchar red\nend_header\n0.5 -1 2 0 0 1 7\n3 4.25 -0.125 1 0 0 9\n";
+  const PointSet points = load_ply_points(write("foreign.ply", ply));
+  ASSERT_EQ(points.size(), 2u);
+  ASSERT_TRUE(points.has_normals());
+  EXPECT_FALSE(points.has_counts());
+  Eigen::Matrix3Xf xyz(3, 2), normals(3, 2);
+  xyz << 0.5f, 3.0f, -1.0f, 4.25f, 2.0f, -0.125f;
+  normals << 0, 1, 0, 0, 1, 0;
+  EXPECT_EQ(points.xyz(), xyz);
+  EXPECT_EQ(points.normals(), normals);
+  EXPECT_EQ(load_ply_points_from_memory(ply, "foreign bytes").xyz(), xyz);
+  // An OBJ's vertices are a cloud too.
+  EXPECT_EQ(load_ply_points(write("cube.obj", cube_obj())).size(), 24u);  // a vertex per corner
+}
+
+TEST_F(MeshIoTest, TruncatedOwnPointCloud) {
+  PointSet points(4, /*with_normals=*/true);
+  points.mutable_xyz().setConstant(1.5f);
+  points.mutable_normals().setConstant(0.5f);
+  const fs::path p = dir_ / "model.ply";
+  write_ply_points(p, points);
+  std::ifstream in(p, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (const std::size_t cut : {std::size_t{1}, std::size_t{24}, std::size_t{30}}) {
+    SCOPED_TRACE(cut);
+    expect_input_error([&] { load_ply_points(write("cut_points.ply", bytes.substr(0, bytes.size() - cut))); },
+                       "cut_points\\.ply: element vertex: the header declares 4 vertices of 24 bytes, but .* truncated");
+  }
+  expect_input_error([&] { load_ply_points(write("long_points.ply", bytes + "x")); }, "long_points\\.ply: element vertex: ");
+  std::string nan = bytes;
+  const float bad = std::nanf("");
+  std::memcpy(nan.data() + bytes.find("end_header\n") + 11 + 24 + 4, &bad, 4);  // vertex 1's y
+  expect_input_error([&] { load_ply_points(write("nan_points.ply", nan)); }, "nan_points\\.ply: vertex 1: non-finite");
+}
+
+// assimp 5.2 loops forever on a PLY header without end_header; load_mesh refuses it first.
+TEST_F(MeshIoTest, PlyHeaderWithoutEndHeader) {
+  const std::string full = cube_ply_binary(false);
+  for (const std::string& cut : {full.substr(0, 40), std::string("ply\nformat ascii 1.0\nelement vertex 3\n"),
+                                 std::string("PLY\nformat ascii 1.0\ncomment end_header\n"),
+                                 std::string("ply\nformat ascii 1.0\nend_headerg 0 0\n")}) {
+    SCOPED_TRACE(cut);
+    expect_input_error([&] { load_mesh(write("cut_header.ply", cut)); }, "cut_header\\.ply: header: .*end_header");
+    expect_input_error([&] { load_mesh(write("cut_header.obj", cut)); }, "cut_header\\.obj: header: .*end_header");
+    expect_input_error([&] { load_ply_points(write("cut_header.ply", cut)); }, "cut_header\\.ply: header: ");
+    expect_input_error([&] { load_mesh_from_memory(cut, "ply", "cut bytes"); }, "cut bytes: header: ");
+  }
 }
 
 TEST_F(MeshIoTest, BadIndex) {
   std::string ply = cube_ply_ascii();
-  ply.replace(ply.rfind("4 1 3 7 5"), 9, "4 1 3 8 5");  // the last face (line 24) names vertex 8
-  expect_input_error([&] { load_mesh(write("bad.ply", ply)); }, "bad\\.ply: line 24: .*vertex index 8 out of range");
-
+  ply.replace(ply.rfind("4 1 3 7 5"), 9, "4 1 3 8 5");  // the last face names vertex 8 of 8
+  expect_input_error([&] { load_mesh(write("bad.ply", ply)); }, "bad\\.ply: assimp: ");
   const std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n";
-  expect_input_error([&] { load_mesh(write("bad.obj", obj)); }, "bad\\.obj: line 5: vertex index 4 out of range");
-  const std::string obj_negative = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n";
-  expect_input_error([&] { load_mesh(write("neg.obj", obj_negative)); }, "neg\\.obj: line 4: vertex index -4");
-
-  const std::string off = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n";
-  expect_input_error([&] { load_mesh(write("bad.off", off)); }, "bad\\.off: line 6: vertex index -1 out of range");
+  expect_input_error([&] { load_mesh(write("bad.obj", obj)); }, "bad\\.obj: assimp: ");
+  // assimp 5.2's OFF reader does not refuse an index out of range: it logs an error and uses
+  // the last vertex instead. The result is a valid mesh, of the file's vertices.
+  const std::string off = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n";
+  const TriangleMesh repaired = load_mesh(write("bad.off", off));
+  ASSERT_EQ(repaired.num_triangles(), 1);
+  EXPECT_EQ(repaired.num_vertices(), 3);
+  EXPECT_EQ(repaired.triangles.col(0), Eigen::Vector3i(0, 1, 2));
 }
 
 TEST_F(MeshIoTest, OtherMalformedFiles) {
   expect_input_error([&] { load_mesh(write("nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")); },
-                     "nan\\.obj: line 1: non-finite");
-  expect_input_error([&] { load_mesh(write("empty.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n")); },
-                     "empty\\.off: mesh has no triangles");
-  expect_input_error([&] { load_mesh(write("points.obj", "v 0 0 0\n")); }, "points\\.obj: mesh has no triangles");
-  const std::string stl = cube_stl_binary();
-  expect_input_error([&] { load_mesh(write("cut.stl", stl.substr(0, stl.size() - 10))); },
-                     "cut\\.stl: .*truncated");
-  expect_input_error([&] { load_mesh(write("short.off", "OFF\n8 6 0\n0 0 0\n")); },
-                     "short\\.off: vertices: file ends after 1 of 8 vertices");
-  expect_input_error([&] { load_mesh(write("cube.xyz", "1 2 3\n")); }, "cube\\.xyz: unknown mesh format");
-  expect_input_error([&] { load_mesh(write("word.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
-                                                      "property float y\nproperty float z\nend_header\n0 zero 0\n")); },
-                     "word\\.ply: line 8: 'zero' is not a number");
+                     "nan\\.obj: vertex 0: coordinate not finite");
+  expect_input_error([&] { load_mesh(write("huge.off", "OFF\n3 1 0\n3e38 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"), 10.0); },
+                     "huge\\.off: vertex 0: coordinate not finite after the node transforms and scaling by 10");
+  expect_input_error([&] { load_mesh(write("lines.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2\nl 2 3\n")); },
+                     "lines\\.obj: mesh has no triangles");
+  expect_input_error([&] { load_mesh(write("points.obj", "v 0 0 0\n")); }, "points\\.obj: ");
+  expect_input_error([&] { load_mesh(write("cube.xyz", "1 2 3\n")); }, "cube\\.xyz: unknown mesh format '\\.xyz'");
+  expect_input_error([&] { load_mesh(write("word.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                                      "property float y\nproperty float z\nelement face 1\n"
+                                                      "property list uchar int vertex_indices\nend_header\n"
+                                                      "0 zero 0\n")); },
+                     "word\\.ply: assimp: ");
+  expect_input_error([&] { load_mesh(write("text.stl", "this is not a mesh\n")); }, "text\\.stl: assimp: ");
 }
 
 }  // namespace

@@ -416,6 +416,35 @@ TEST_F(SceneTest, UnsupportedMeshFormat) {
   EXPECT_SCENE_ERROR(error_of(doc), "/objects/3/mesh/file", "unsupported mesh format \"\\.xyz\"");
 }
 
+TEST_F(SceneTest, MalformedMeshNamesTheSceneTheKeyAndTheFile) {
+  json doc = full_scene();
+  write_text(dir_ / "meshes" / "cut.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n");  // ends in the vertices
+  doc["objects"][3]["mesh"]["file"] = "meshes/cut.off";
+  const InputError e = error_of(doc);
+  EXPECT_SCENE_ERROR(e, "/objects/3/mesh/file", "cannot read \".*cut\\.off\": assimp: ");
+  write_text(dir_ / "meshes" / "lines.obj", "v 0 0 0\nv 1 0 0\nl 1 2\n");  // no triangle
+  doc["objects"][3]["mesh"]["file"] = "meshes/lines.obj";
+  EXPECT_SCENE_ERROR(error_of(doc), "/objects/3/mesh/file", "cannot read \".*lines\\.obj\": ");
+}
+
+TEST_F(SceneTest, MeshShapesHoldTheirScaledTriangles) {
+  // The tetrahedron of kTetrahedronOff at scale 0.5, its faces as in the file.
+  const Scene scene = parse(full_scene());
+  const Shape& mesh = scene.objects[3];
+  ASSERT_NE(mesh.mesh, nullptr);
+  EXPECT_EQ(&mesh.mesh_triangles(), mesh.mesh.get());
+  Eigen::Matrix3Xf vertices(3, 4);
+  vertices << 0, 0.5, 0, 0,
+              0, 0, 0.5, 0,
+              0, 0, 0, 0.5;
+  Eigen::Matrix3Xi triangles(3, 4);
+  triangles << 0, 0, 0, 1,
+               2, 1, 3, 2,
+               1, 3, 2, 3;
+  EXPECT_EQ(mesh.mesh->vertices, vertices);
+  EXPECT_EQ(mesh.mesh->triangles, triangles);
+}
+
 TEST_F(SceneTest, ObjectBoxOutsideTheWorkspace) {
   json doc = full_scene();
   doc["object_bbox"]["max"] = {1.0, 0.3, 2.5};  // the workspace ends at z = 2
