@@ -24,6 +24,7 @@
 #include "pipeline/executor_protocol.h"
 #include "schemas/dataset.h"
 #include "schemas/error.h"
+#include "schemas/mesh_io.h"
 #include "schemas/png_io.h"
 #include "schemas/scene.h"
 
@@ -125,6 +126,35 @@ inline bool png_input(std::span<const std::uint8_t> bytes) {
   const std::vector<std::uint8_t> encoded = encode_png_gray16(image);
   const Gray16Image again = decode_png_gray16(encoded, "re-encoded.png", image.width, image.height);
   check(again.value == image.value, "decode(encode(image)) == image");
+  return true;
+}
+
+/// "FORMAT\nBYTES": BYTES as a mesh file of extension FORMAT (ply, obj, stl, off, gltf, or any
+/// other assimp reads) through load_mesh_from_memory(), as a scene's mesh is read; with FORMAT
+/// "points", as a point cloud through load_ply_points_from_memory(), as evaluate reads a model.
+/// Inputs without a known FORMAT are ignored (false). An accepted mesh has a triangle, finite
+/// vertices and every index in range; an accepted cloud has finite points.
+inline bool mesh_input(std::span<const std::uint8_t> bytes) {
+  const std::string text = as_text(bytes);
+  const std::size_t newline = text.find('\n');
+  if (newline == std::string::npos || newline == 0 || newline > 16) return false;
+  const std::string format = text.substr(0, newline);
+  const std::string_view body = std::string_view(text).substr(newline + 1);
+  try {
+    if (format == "points") {
+      const PointSet points = load_ply_points_from_memory(body, "fuzz.ply");
+      check(points.xyz().allFinite(), "finite points");
+      return true;
+    }
+    if (!is_mesh_format_supported("fuzz." + format)) return false;
+    const TriangleMesh mesh = load_mesh_from_memory(body, format, "fuzz." + format);
+    check(mesh.num_triangles() > 0, "a mesh has a triangle");
+    check(mesh.vertices.allFinite(), "finite vertices");
+    check((mesh.triangles.array() >= 0).all() && (mesh.triangles.array() < mesh.num_vertices()).all(),
+          "indices in range");
+  } catch (const InputError&) {
+    return false;
+  }
   return true;
 }
 

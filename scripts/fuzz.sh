@@ -12,7 +12,7 @@ cd "$here"
 seconds=${1:-30}
 shift || true
 targets=("$@")
-((${#targets[@]})) || targets=(scene dataset png executor_response)
+((${#targets[@]})) || targets=(scene dataset png executor_response mesh)
 
 build_dir=${FUZZ_BUILD_DIR:-build-fuzz}
 launcher=()
@@ -23,6 +23,8 @@ cmake -S . -B "$build_dir" -DINSITU_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 cmake --build "$build_dir" -j"$(nproc)" --target insitu_fuzz
 
 mkdir -p "$build_dir/findings"
+# Leaks inside libassimp (not ours, not instrumented) are suppressed: scripts/lsan.supp says why.
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$here/scripts/lsan.supp}
 status=0
 for t in "${targets[@]}"; do
   work="$build_dir/corpus/$t"
@@ -31,6 +33,7 @@ for t in "${targets[@]}"; do
   [ -d "fuzz/regressions/$t" ] && seeds+=("fuzz/regressions/$t")
   dict=()
   [ "$t" != png ] && dict=(-dict=fuzz/json.dict)
+  [ "$t" = mesh ] && dict=(-dict=fuzz/mesh.dict)
   log="$build_dir/findings/$t.log"
   echo "insitu fuzz: $t for ${seconds} s"
   if nice "$build_dir/bin/${t}_fuzz" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \

@@ -53,6 +53,7 @@ const std::map<std::string, std::function<bool(std::span<const std::uint8_t>)>>&
       {"dataset", fuzz::dataset_input},
       {"png", fuzz::png_input},
       {"executor_response", fuzz::executor_response_input},
+      {"mesh", fuzz::mesh_input},
   };
   return t;
 }
