@@ -129,8 +129,8 @@ inline bool png_input(std::span<const std::uint8_t> bytes) {
   return true;
 }
 
-/// "FORMAT\nBYTES": BYTES as a mesh file of extension FORMAT (ply, obj, stl, off, gltf, or any
-/// other assimp reads) through load_mesh_from_memory(), as a scene's mesh is read; with FORMAT
+/// "FORMAT\nBYTES": BYTES as a mesh file of extension FORMAT (ply, obj, stl, off, gltf, glb or
+/// dae) through load_mesh_from_memory(), as a scene's mesh is read; with FORMAT
 /// "points", as a point cloud through load_ply_points_from_memory(), as evaluate reads a model.
 /// Inputs without a known FORMAT are ignored (false). An accepted mesh has a triangle, finite
 /// vertices and every index in range; an accepted cloud has finite points.

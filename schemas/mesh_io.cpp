@@ -12,13 +12,16 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <memory>
 #include <optional>
+#include <set>
 #include <string>
 #include <system_error>
 #include <unordered_map>
 #include <utility>
 #include <vector>
 
+#include <assimp/BaseImporter.h>
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
@@ -42,6 +45,35 @@ namespace fs = std::filesystem;
 // agree too, so its result would depend on the version and on the file's normals.
 // MeshBuilder merges by position, exactly, instead.
 constexpr unsigned kMeshSteps = aiProcess_ValidateDataStructure;
+
+// The formats insitu lets assimp read: the contract's four, glTF and COLLADA. assimp 5.2 has
+// some sixty readers and, when the reader of a file's extension declines it, tries every
+// other one that recognises the bytes; the rarely used ones are where hostile files found
+// faults (mesh_fuzz: a Quick3D file named .gltf made one allocate terabytes). So every other
+// reader is unregistered from each Importer.
+constexpr std::array<std::string_view, 7> kFormats = {"ply", "obj", "stl", "off", "gltf", "glb", "dae"};
+
+/// An assimp Importer with the readers of kFormats only.
+class MeshImporter {
+ public:
+  MeshImporter() {
+    for (std::size_t i = importer_.GetImporterCount(); i-- > 0;) {
+      Assimp::BaseImporter* reader = importer_.GetImporter(i);
+      std::set<std::string> extensions;
+      reader->GetExtensionList(extensions);
+      const bool wanted = std::any_of(extensions.begin(), extensions.end(), [](const std::string& e) {
+        return std::find(kFormats.begin(), kFormats.end(), e) != kFormats.end();
+      });
+      // Unregistering hands the reader back: it is deleted with this object.
+      if (!wanted && importer_.UnregisterLoader(reader) == AI_SUCCESS) removed_.emplace_back(reader);
+    }
+  }
+  Assimp::Importer* get() { return &importer_; }
+
+ private:
+  std::vector<std::unique_ptr<Assimp::BaseImporter>> removed_;  // destroyed after importer_
+  Assimp::Importer importer_;
+};
 
 void check_is_file(const fs::path& file) {
   std::error_code ec;
@@ -318,8 +350,8 @@ template <typename Read>
 PointSet points_from_bytes(std::string_view bytes, const std::string& name, Read read) {
   if (const std::optional<OwnCloudLayout> layout = own_cloud_layout(bytes)) return read_own_cloud(bytes, *layout, name);
   refuse_ply_without_end_header(bytes, name);
-  Assimp::Importer importer;
-  return points_of(*read_with(&importer, name, read), name);
+  MeshImporter importer;
+  return points_of(*read_with(importer.get(), name, read), name);
 }
 
 template <typename T>
@@ -334,19 +366,22 @@ void put_le(std::string* out, T value) {
 }  // namespace
 
 bool is_mesh_format_supported(const std::filesystem::path& file) {
-  const std::string extension = file.extension().string();
-  return extension.size() > 1 && Assimp::Importer().IsExtensionSupported(extension);
+  std::string extension = file.extension().string();
+  if (extension.size() < 2) return false;
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return std::find(kFormats.begin(), kFormats.end(), std::string_view(extension).substr(1)) != kFormats.end();
 }
 
 TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
   check_is_file(file);
   if (!is_mesh_format_supported(file)) {
     throw InputError(file.string(), "", "unknown mesh format '" + file.extension().string() +
-                                            "' (not one assimp reads, such as .ply, .obj, .stl, .off, .gltf)");
+                                            "' (expected .ply, .obj, .stl, .off, .gltf, .glb or .dae)");
   }
   refuse_ply_without_end_header(head_or_whole_ply(file), file.string());
-  Assimp::Importer importer;
-  const aiScene* scene = read_with(&importer, file.string(), [&](Assimp::Importer* i) {
+  MeshImporter importer;
+  const aiScene* scene = read_with(importer.get(), file.string(), [&](Assimp::Importer* i) {
     return i->ReadFile(file.string(), kMeshSteps);
   });
   return flatten(*scene, file.string(), scale);
@@ -355,8 +390,8 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
 TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& format,
                                    const std::string& name, double scale) {
   refuse_ply_without_end_header(bytes, name);
-  Assimp::Importer importer;
-  const aiScene* scene = read_with(&importer, name, [&](Assimp::Importer* i) {
+  MeshImporter importer;
+  const aiScene* scene = read_with(importer.get(), name, [&](Assimp::Importer* i) {
     return i->ReadFileFromMemory(bytes.data(), bytes.size(), kMeshSteps, format.c_str());
   });
   return flatten(*scene, name, scale);

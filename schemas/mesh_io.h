@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// Reading meshes and point clouds through assimp (PLY, OBJ, STL and OFF, the formats of
-/// contract §2, and the others assimp reads: glTF, COLLADA, 3MF, ...), and writing the PLY
-/// meshes and point clouds insitu outputs.
+/// contract §2, and glTF and COLLADA), and writing the PLY meshes and point clouds insitu
+/// outputs.
 
 #include <filesystem>
 #include <string>
@@ -13,8 +13,8 @@
 
 namespace insitu {
 
-/// True if assimp has a reader for `file`'s extension (case-insensitive), e.g. ".ply", ".obj",
-/// ".stl", ".off", ".gltf", ".glb", ".dae".
+/// True if `file`'s extension (case-insensitive) is one load_mesh reads: .ply, .obj, .stl, .off,
+/// .gltf, .glb, .dae. assimp's other readers are not used (mesh_io.cpp says why).
 bool is_mesh_format_supported(const std::filesystem::path& file);
 
 /// Reads every triangle of a mesh file through assimp: all meshes of the file, each posed by
@@ -32,7 +32,8 @@ bool is_mesh_format_supported(const std::filesystem::path& file);
 TriangleMesh load_mesh(const std::filesystem::path& file, double scale = 1.0);
 
 /// The same from a file's bytes in memory; `format` is the file extension without the dot
-/// ("ply", "stl", ...) that tells assimp which reader to try first, `name` names the source in
+/// ("ply", "stl", ...) that tells assimp which of its readers (those of
+/// is_mesh_format_supported) to try first, `name` names the source in
 /// messages. Files that refer to others (an OBJ's .mtl, a .gltf's buffers) cannot find them.
 /// @throws InputError naming `name`, as load_mesh.
 TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& format,

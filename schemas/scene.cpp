@@ -191,7 +191,7 @@ Shape shape_from_json(const json& j, const std::string& file, const std::string&
     if (!is_mesh_format_supported(resolved)) {
       throw InputError(file, file_path,
                        "unsupported mesh format \"" + resolved.extension().string() +
-                           "\" (not one assimp reads, such as .ply, .obj, .stl, .off, .gltf)");
+                           "\" (expected .ply, .obj, .stl, .off, .gltf, .glb or .dae)");
     }
     if (!fs::exists(resolved, ec)) {
       throw InputError(file, file_path, "mesh file not found, tried \"" + resolved.string() + "\"");

@@ -72,7 +72,7 @@ Shape mesh_shape(const std::filesystem::path& file, double scale = 1.0, const Po
 ///           /robot/joint_limits_deg/2: lo must be less than hi, got [90, -90]
 ///           /robot/home_deg/2: 190 deg is outside joint 3's limits [-180, 180] deg
 ///           /objects/0/mesh/file: mesh file not found, tried "/abs/path/meshes/nope.ply"
-///           /objects/0/mesh/file: unsupported mesh format ".xyz" (not one assimp reads, ...)
+///           /objects/0/mesh/file: unsupported mesh format ".xyz" (expected .ply, ...)
 ///           /objects/0/mesh/file: cannot read "/abs/path/meshes/cut.ply": assimp: REASON
 ///         and, for an unreadable file, "FILE: cannot open the scene file: no such file").
 Scene load_scene(const std::filesystem::path& file);

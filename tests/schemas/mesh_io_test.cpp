@@ -568,6 +568,12 @@ TEST_F(MeshIoTest, OtherMalformedFiles) {
                      "lines\\.obj: mesh has no triangles");
   expect_input_error([&] { load_mesh(write("points.obj", "v 0 0 0\n")); }, "points\\.obj: ");
   expect_input_error([&] { load_mesh(write("cube.xyz", "1 2 3\n")); }, "cube\\.xyz: unknown mesh format '\\.xyz'");
+  // assimp reads 3DS and Quick3D, but insitu lets it use only its mesh formats' readers.
+  expect_input_error([&] { load_mesh(write("cube.3ds", "MM")); }, "cube\\.3ds: unknown mesh format '\\.3ds'");
+  std::string q3d = "quick3Do";  // a Quick3D header, given as glTF
+  q3d.resize(72, '\0');
+  expect_input_error([&] { load_mesh_from_memory(q3d, "gltf", "q3d bytes"); },
+                     "^q3d bytes: assimp: ");
   expect_input_error([&] { load_mesh(write("word.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
                                                       "property float y\nproperty float z\nelement face 1\n"
                                                       "property list uchar int vertex_indices\nend_header\n"
