@@ -12,7 +12,11 @@ cd "$here"
 seconds=${1:-30}
 shift || true
 targets=("$@")
-((${#targets[@]})) || targets=(scene dataset png executor_response mesh)
+# mesh (fuzz/mesh_fuzz.cpp) is built but not in the default list: under ASan, Debian's
+# uninstrumented assimp has aborted some runs inside the allocator (README, Known limitations);
+# run it by name: scripts/fuzz.sh 60 mesh. Its seeds and past findings run in CTest
+# (tests/fuzz/corpus_test.cpp) every time.
+((${#targets[@]})) || targets=(scene dataset png executor_response)
 
 build_dir=${FUZZ_BUILD_DIR:-build-fuzz}
 launcher=()
