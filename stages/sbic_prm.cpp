@@ -1,3 +1,8 @@
+/// @file
+/// SbicPrm: the roadmap's construction (sampling, classification), the connection of new nodes
+/// (k nearest, local planner) and the queries. The incremental update after a map change is in
+/// sbic_prm_update.cpp; the state both share is in sbic_prm_internal.h.
+
 #include "stages/sbic_prm.h"
 
 #include <algorithm>
@@ -11,9 +16,14 @@
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 #include <ompl/datastructures/NearestNeighborsGNAT.h>
 
+#include "stages/sbic_prm_internal.h"
+
 namespace insitu {
 
-namespace ob = ompl::base;
+using detail::for_each_strided;
+using detail::Neighbor;
+using detail::pair_key;
+using detail::sort_unique;
 
 namespace {
 
@@ -28,12 +38,6 @@ class SeededRealVectorSampler : public ob::RealVectorStateSampler {
     rng_.setLocalSeed(static_cast<std::uint32_t>(seed ^ (seed >> 32)));
   }
 };
-
-/// Sorts and dedupes a cell list.
-void sort_unique(std::vector<std::uint32_t>* cells) {
-  std::sort(cells->begin(), cells->end());
-  cells->erase(std::unique(cells->begin(), cells->end()), cells->end());
-}
 
 /// A set of cell ids as a bitmap that grows to the largest id seen, for collecting the distinct
 /// cells of an edge's many steps (most of them repeat from step to step) without sorting them
@@ -57,37 +61,6 @@ class CellBits {
   std::vector<std::uint64_t> words_;
 };
 
-/// True if the ascending lists a and b share an element.
-bool intersects(const std::vector<std::uint32_t>& a, const std::vector<std::uint32_t>& b) {
-  auto i = a.begin();
-  auto j = b.begin();
-  while (i != a.end() && j != b.end()) {
-    if (*i < *j) {
-      ++i;
-    } else if (*j < *i) {
-      ++j;
-    } else {
-      return true;
-    }
-  }
-  return false;
-}
-
-/// A neighbour of a node: ordered by distance, then id, so that "the k nearest" is unique.
-struct Neighbor {
-  double distance_rad = 0.0;
-  int id = -1;
-};
-
-bool operator<(const Neighbor& a, const Neighbor& b) {
-  return a.distance_rad < b.distance_rad || (a.distance_rad == b.distance_rad && a.id < b.id);
-}
-
-std::uint64_t pair_key(int a, int b) {
-  return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) |
-         static_cast<std::uint32_t>(b);
-}
-
 /// The interior step indices 1..n-1 of an edge of n segments, coarse to fine: n/2 first, then
 /// the midpoints of the two halves, and so on. A blocked edge usually shows it at one of the
 /// first few, long before a sequential sweep would reach the obstacle.
@@ -105,20 +78,6 @@ std::vector<int> bisection_order(int n) {
     intervals.emplace_back(mid, hi);
   }
   return order;
-}
-
-/// Calls fn(task, i) for every i in [0, n) on parallelism.threads tasks, task t taking items
-/// t, t + T, t + 2T, ... Edge checks stop at their first blocked step, so their costs differ by
-/// orders of magnitude and neighbouring items (the edges of one node) are alike; striding
-/// balances the tasks in one wave of parallel_chunks. Each item writes only its own slots, so
-/// the result does not depend on the task count.
-template <class Fn>
-void for_each_strided(std::size_t n, Parallelism parallelism, Fn&& fn) {
-  const std::size_t tasks =
-      std::min(n, static_cast<std::size_t>(std::max(1, parallelism.threads)));
-  parallel_chunks(tasks, tasks, parallelism, [&](std::size_t task, std::size_t, std::size_t) {
-    for (std::size_t i = task; i < n; i += tasks) fn(task, i);
-  });
 }
 
 }  // namespace
@@ -145,423 +104,282 @@ bool SbicPrmConfig::is_valid(std::string* error) const {
   return true;
 }
 
-struct SbicPrm::Impl {
-  /// A checked pair of nodes.
-  struct Edge {
-    int a = -1;  ///< node ids, a < b
-    int b = -1;
-    double length_rad = 0.0;  ///< joint-space L2
-    int segments = 1;         ///< the local planner's n: steps at t = i / n
-    ConfigStatus status = ConfigStatus::kUnknown;
-    /// Position in bisection_order(segments) of the first step not known free (the blocker).
-    int resume = 0;
-    ConfigCheck blocker;  ///< that step's check (kUnknown / kCollision edges)
-    /// The oracle cells of the steps checked so far (ascending; see ConfigOracle).
-    std::vector<std::uint32_t> cells;
-  };
-
-  struct UnknownSample {
-    JointVector q_rad{};
-    ConfigCheck check;
-  };
-
-  Impl(const RobotConfig& robot, SbicPrmConfig cfg) : config(cfg) {
-    std::string error;
-    if (!config.is_valid(&error)) throw std::invalid_argument("SbicPrmConfig: " + error);
-    ob::RealVectorBounds bounds(6);
-    for (int j = 0; j < 6; ++j) {
-      const JointLimit& limit = robot.joint_limits[j];
-      if (!(limit.hi_rad > limit.lo_rad) || !std::isfinite(limit.lo_rad) ||
-          !std::isfinite(limit.hi_rad))
-        throw std::invalid_argument("SbicPrm: joint_limits[" + std::to_string(j) +
-                                    "] must have lo < hi");
-      limits[j] = limit;
-      if (limit.hi_rad - limit.lo_rad <= 2.0 * kPi) {
-        box[j] = limit;
-      } else {
-        const double centre = std::clamp(0.0, limit.lo_rad + kPi, limit.hi_rad - kPi);
-        box[j] = {centre - kPi, centre + kPi};
-      }
-      bounds.setLow(j, box[j].lo_rad);
-      bounds.setHigh(j, box[j].hi_rad);
+SbicPrm::Impl::Impl(const RobotConfig& robot, SbicPrmConfig cfg) : config(cfg) {
+  std::string error;
+  if (!config.is_valid(&error)) throw std::invalid_argument("SbicPrmConfig: " + error);
+  ob::RealVectorBounds bounds(6);
+  for (int j = 0; j < 6; ++j) {
+    const JointLimit& limit = robot.joint_limits[j];
+    if (!(limit.hi_rad > limit.lo_rad) || !std::isfinite(limit.lo_rad) ||
+        !std::isfinite(limit.hi_rad))
+      throw std::invalid_argument("SbicPrm: joint_limits[" + std::to_string(j) +
+                                  "] must have lo < hi");
+    limits[j] = limit;
+    if (limit.hi_rad - limit.lo_rad <= 2.0 * kPi) {
+      box[j] = limit;
+    } else {
+      const double centre = std::clamp(0.0, limit.lo_rad + kPi, limit.hi_rad - kPi);
+      box[j] = {centre - kPi, centre + kPi};
     }
-    space = std::make_shared<ob::RealVectorStateSpace>(6);
-    space->setBounds(bounds);
-    space->setup();
-    reset();
+    bounds.setLow(j, box[j].lo_rad);
+    bounds.setHigh(j, box[j].hi_rad);
   }
+  space = std::make_shared<ob::RealVectorStateSpace>(6);
+  space->setBounds(bounds);
+  space->setup();
+  reset();
+}
 
-  ~Impl() { release_states(); }
+SbicPrm::Impl::~Impl() { release_states(); }
 
-  void release_states() {
-    for (ob::State* state : states) space->freeState(state);
-    states.clear();
-  }
+void SbicPrm::Impl::release_states() {
+  for (ob::State* state : states) space->freeState(state);
+  states.clear();
+}
 
-  void reset() {
-    release_states();
-    nodes.clear();
-    node_cells.clear();
-    removed.clear();
-    knn.clear();
-    adjacency.clear();
-    unknown_samples.clear();
-    edges.clear();
-    edge_of_pair.clear();
-    unknown_edges.clear();
-    free_edge_list.clear();
-    // GNAT's pivots are chosen with its own unseeded RNG, so its tree shape varies from run to
-    // run; its k-nearest answers are exact, and nearest() below orders them by (distance, id)
-    // and resolves a tie at the k-th place, so the neighbour sets never depend on the shape.
-    nn = std::make_unique<ompl::NearestNeighborsGNAT<int>>();
-    nn->setDistanceFunction([this](const int& a, const int& b) { return distance(a, b); });
-  }
+void SbicPrm::Impl::reset() {
+  release_states();
+  nodes.clear();
+  node_cells.clear();
+  removed.clear();
+  knn.clear();
+  adjacency.clear();
+  unknown_samples.clear();
+  edges.clear();
+  edge_of_pair.clear();
+  unknown_edges.clear();
+  free_edge_list.clear();
+  // GNAT's pivots are chosen with its own unseeded RNG, so its tree shape varies from run to
+  // run; its k-nearest answers are exact, and nearest() below orders them by (distance, id)
+  // and resolves a tie at the k-th place, so the neighbour sets never depend on the shape.
+  nn = std::make_unique<ompl::NearestNeighborsGNAT<int>>();
+  nn->setDistanceFunction([this](const int& a, const int& b) { return distance(a, b); });
+}
 
-  double distance(int a, int b) const { return space->distance(states[a], states[b]); }
-  int num_nodes_int() const { return static_cast<int>(nodes.size()); }
+int SbicPrm::Impl::push_node(const JointVector& q_rad, std::vector<std::uint32_t> cells) {
+  ob::State* state = space->allocState();
+  auto* values = state->as<ob::RealVectorStateSpace::StateType>()->values;
+  std::copy(q_rad.begin(), q_rad.end(), values);
+  states.push_back(state);
+  nodes.push_back(q_rad);
+  sort_unique(&cells);
+  node_cells.push_back(std::move(cells));
+  removed.push_back(0);
+  knn.emplace_back();
+  adjacency.emplace_back();
+  return static_cast<int>(nodes.size()) - 1;
+}
 
-  /// Appends a node (not yet in the GNAT) with the oracle cells of its check; returns its id.
-  int push_node(const JointVector& q_rad, std::vector<std::uint32_t> cells) {
-    ob::State* state = space->allocState();
-    auto* values = state->as<ob::RealVectorStateSpace::StateType>()->values;
-    std::copy(q_rad.begin(), q_rad.end(), values);
-    states.push_back(state);
-    nodes.push_back(q_rad);
-    sort_unique(&cells);
-    node_cells.push_back(std::move(cells));
-    removed.push_back(0);
-    knn.emplace_back();
-    adjacency.emplace_back();
-    return static_cast<int>(nodes.size()) - 1;
-  }
-
-  /// The k nearest other nodes of node `id` (which is in the GNAT), by (distance, id).
-  std::vector<Neighbor> nearest(int id) const {
-    const std::size_t k = static_cast<std::size_t>(config.k_neighbors);
-    std::vector<int> found;
-    // Itself, k others, and one more to see whether the k-th place is tied.
-    nn->nearestK(id, k + 2, found);
-    auto to_neighbors = [&](const std::vector<int>& ids) {
-      std::vector<Neighbor> list;
-      list.reserve(ids.size());
-      for (int other : ids)
-        if (other != id) list.push_back({distance(id, other), other});
-      std::sort(list.begin(), list.end());
-      return list;
-    };
-    std::vector<Neighbor> list = to_neighbors(found);
-    // A tie (or a near-tie: GNAT's triangle-inequality pruning is exact only up to rounding) at
-    // the k-th place: GNAT kept an arbitrary subset of the tied nodes. Gather them all with a
-    // radius query a little wider than the k-th distance, then order exactly.
-    constexpr double kTieTolerance = 1e-9;  // relative
-    if (list.size() > k && list[k].distance_rad <= list[k - 1].distance_rad * (1.0 + kTieTolerance)) {
-      nn->nearestR(id, list[k - 1].distance_rad * (1.0 + 2.0 * kTieTolerance), found);
-      list = to_neighbors(found);
-    }
-    if (list.size() > k) list.resize(k);
+std::vector<Neighbor> SbicPrm::Impl::nearest(int id) const {
+  const std::size_t k = static_cast<std::size_t>(config.k_neighbors);
+  std::vector<int> found;
+  // Itself, k others, and one more to see whether the k-th place is tied.
+  nn->nearestK(id, k + 2, found);
+  auto to_neighbors = [&](const std::vector<int>& ids) {
+    std::vector<Neighbor> list;
+    list.reserve(ids.size());
+    for (int other : ids)
+      if (other != id) list.push_back({distance(id, other), other});
+    std::sort(list.begin(), list.end());
     return list;
+  };
+  std::vector<Neighbor> list = to_neighbors(found);
+  // A tie (or a near-tie: GNAT's triangle-inequality pruning is exact only up to rounding) at
+  // the k-th place: GNAT kept an arbitrary subset of the tied nodes. Gather them all with a
+  // radius query a little wider than the k-th distance, then order exactly.
+  constexpr double kTieTolerance = 1e-9;  // relative
+  if (list.size() > k && list[k].distance_rad <= list[k - 1].distance_rad * (1.0 + kTieTolerance)) {
+    nn->nearestR(id, list[k - 1].distance_rad * (1.0 + 2.0 * kTieTolerance), found);
+    list = to_neighbors(found);
   }
+  if (list.size() > k) list.resize(k);
+  return list;
+}
 
-  /// Makes the node pairs of the nodes [first, num_nodes) (all already in the GNAT): their own k
-  /// nearest, and the older nodes whose k nearest they join. Appends an Edge for every pair not
-  /// made before and not too long; their ids go to *to_check.
-  void connect_new_nodes(int first, Parallelism parallelism, std::vector<int>* to_check) {
-    const int n = static_cast<int>(nodes.size());
-    const std::size_t k = static_cast<std::size_t>(config.k_neighbors);
-    std::vector<std::pair<int, int>> pairs;
-    if (first > 0 && first < n) {
-      // Reverse k-nearest: the old nodes' lists change only by the new nodes, so a scan of the
-      // new ones (n_old x n_new distances) suffices; each old node writes its own slot.
-      std::vector<std::vector<Neighbor>> merged(static_cast<std::size_t>(first));
-      std::vector<std::uint8_t> changed(static_cast<std::size_t>(first), 0);
-      parallel_for(static_cast<std::size_t>(first), parallelism, [&](std::size_t a) {
-        if (removed[a]) return;
-        const std::vector<Neighbor>& list = knn[a];
-        std::vector<Neighbor> joined;
-        for (int b = first; b < n; ++b) {
-          const Neighbor candidate{distance(static_cast<int>(a), b), b};
-          if (list.size() < k || candidate < list.back()) joined.push_back(candidate);
-        }
-        if (joined.empty()) return;
-        joined.insert(joined.end(), list.begin(), list.end());
-        std::sort(joined.begin(), joined.end());
-        if (joined.size() > k) joined.resize(k);
-        merged[a] = std::move(joined);
-        changed[a] = 1;
-      });
-      for (int a = 0; a < first; ++a) {
-        if (!changed[a]) continue;
-        knn[a] = std::move(merged[a]);
-        for (const Neighbor& neighbor : knn[a])
-          if (neighbor.id >= first) pairs.emplace_back(a, neighbor.id);
+void SbicPrm::Impl::connect_new_nodes(int first, Parallelism parallelism,
+                                      std::vector<int>* to_check) {
+  const int n = static_cast<int>(nodes.size());
+  const std::size_t k = static_cast<std::size_t>(config.k_neighbors);
+  std::vector<std::pair<int, int>> pairs;
+  if (first > 0 && first < n) {
+    // Reverse k-nearest: the old nodes' lists change only by the new nodes, so a scan of the
+    // new ones (n_old x n_new distances) suffices; each old node writes its own slot.
+    std::vector<std::vector<Neighbor>> merged(static_cast<std::size_t>(first));
+    std::vector<std::uint8_t> changed(static_cast<std::size_t>(first), 0);
+    parallel_for(static_cast<std::size_t>(first), parallelism, [&](std::size_t a) {
+      if (removed[a]) return;
+      const std::vector<Neighbor>& list = knn[a];
+      std::vector<Neighbor> joined;
+      for (int b = first; b < n; ++b) {
+        const Neighbor candidate{distance(static_cast<int>(a), b), b};
+        if (list.size() < k || candidate < list.back()) joined.push_back(candidate);
       }
-    }
-    for (int b = first; b < n; ++b) {
-      knn[b] = nearest(b);
-      for (const Neighbor& neighbor : knn[b]) pairs.emplace_back(b, neighbor.id);
-    }
-    for (auto [a, b] : pairs) {
-      if (a > b) std::swap(a, b);
-      const std::uint64_t key = pair_key(a, b);
-      if (edge_of_pair.count(key) != 0) continue;
-      const double length_rad = distance(a, b);
-      if (length_rad > config.max_edge_length_rad) continue;
-      Edge edge;
-      edge.a = a;
-      edge.b = b;
-      edge.length_rad = length_rad;
-      double linf_rad = 0.0;
-      for (int j = 0; j < 6; ++j) linf_rad = std::max(linf_rad, std::abs(nodes[b][j] - nodes[a][j]));
-      edge.segments = std::max(1, static_cast<int>(std::ceil(linf_rad / config.max_step_rad)));
-      const int id = static_cast<int>(edges.size());
-      edges.push_back(edge);
-      edge_of_pair.emplace(key, id);
-      to_check->push_back(id);
-    }
-  }
-
-  const std::vector<int>& order(int segments) const { return orders[segments]; }
-
-  void ensure_orders(const std::vector<int>& ids) {
-    for (int id : ids) {
-      const int segments = edges[id].segments;
-      if (static_cast<int>(orders.size()) <= segments) orders.resize(segments + 1);
-      if (orders[segments].empty() && segments > 1) orders[segments] = bisection_order(segments);
-    }
-  }
-
-  /// Runs the local planner on the edges `ids` from their resume positions, in parallel (each
-  /// edge is its own slot). `were_free`: the edges were free at the previous update (the
-  /// oracle's recheck_with_cells() applies). Returns the number of oracle checks.
-  std::size_t check_edges(const std::vector<int>& ids, const ConfigOracle& oracle,
-                          Parallelism parallelism, bool were_free = false) {
-    ensure_orders(ids);
-    std::vector<std::size_t> checks(ids.size(), 0);
-    const std::size_t tasks =
-        std::min(ids.size(), static_cast<std::size_t>(std::max(1, parallelism.threads)));
-    std::vector<ob::State*> scratch(tasks);
-    for (ob::State*& state : scratch) state = space->allocState();
-    std::vector<CellBits> seen(tasks);
-    for_each_strided(ids.size(), parallelism, [&](std::size_t task, std::size_t i) {
-      ob::State* step = scratch[task];
-      const double* step_values = step->as<ob::RealVectorStateSpace::StateType>()->values;
-      JointVector q_rad{};
-      Edge& edge = edges[ids[i]];
-      const std::vector<int>& steps = order(edge.segments);
-      const double n = edge.segments;
-      // edge.cells is sorted and distinct (empty, or from an earlier, unfinished check); each
-      // step appends its cells, and only those not seen before are kept.
-      std::vector<std::uint32_t>& cells = edge.cells;
-      CellBits& distinct = seen[task];
-      for (std::uint32_t cell : cells) distinct.insert(cell);
-      edge.status = ConfigStatus::kFree;
-      for (; edge.resume < static_cast<int>(steps.size()); ++edge.resume) {
-        space->interpolate(states[edge.a], states[edge.b], steps[edge.resume] / n, step);
-        std::copy(step_values, step_values + 6, q_rad.begin());
-        const std::size_t before = cells.size();
-        const ConfigCheck result = were_free ? oracle.recheck_with_cells(q_rad, &cells)
-                                             : oracle.check_with_cells(q_rad, &cells);
-        std::size_t kept = before;
-        for (std::size_t c = before; c < cells.size(); ++c)
-          if (distinct.insert(cells[c])) cells[kept++] = cells[c];
-        cells.resize(kept);
-        ++checks[i];
-        if (result.status != ConfigStatus::kFree) {
-          edge.status = result.status;
-          edge.blocker = result;
-          break;
-        }
-      }
-      distinct.clear(cells);
-      if (edge.status == ConfigStatus::kFree) edge.blocker = ConfigCheck{};
-      if (edge.status == ConfigStatus::kCollision)
-        std::vector<std::uint32_t>().swap(cells);
-      else
-        std::sort(cells.begin(), cells.end());
+      if (joined.empty()) return;
+      joined.insert(joined.end(), list.begin(), list.end());
+      std::sort(joined.begin(), joined.end());
+      if (joined.size() > k) joined.resize(k);
+      merged[a] = std::move(joined);
+      changed[a] = 1;
     });
-    for (ob::State* state : scratch) space->freeState(state);
-    std::size_t total = 0;
-    for (std::size_t c : checks) total += c;
-    return total;
+    for (int a = 0; a < first; ++a) {
+      if (!changed[a]) continue;
+      knn[a] = std::move(merged[a]);
+      for (const Neighbor& neighbor : knn[a])
+        if (neighbor.id >= first) pairs.emplace_back(a, neighbor.id);
+    }
   }
-
-  void commit_free_edge(int id) {
-    const Edge& edge = edges[id];
-    adjacency[edge.a].emplace_back(edge.b, id);
-    adjacency[edge.b].emplace_back(edge.a, id);
-    free_edge_list.emplace_back(edge.a, edge.b);
+  for (int b = first; b < n; ++b) {
+    knn[b] = nearest(b);
+    for (const Neighbor& neighbor : knn[b]) pairs.emplace_back(b, neighbor.id);
   }
+  for (auto [a, b] : pairs) {
+    if (a > b) std::swap(a, b);
+    const std::uint64_t key = pair_key(a, b);
+    if (edge_of_pair.count(key) != 0) continue;
+    const double length_rad = distance(a, b);
+    if (length_rad > config.max_edge_length_rad) continue;
+    Edge edge;
+    edge.a = a;
+    edge.b = b;
+    edge.length_rad = length_rad;
+    double linf_rad = 0.0;
+    for (int j = 0; j < 6; ++j) linf_rad = std::max(linf_rad, std::abs(nodes[b][j] - nodes[a][j]));
+    edge.segments = std::max(1, static_cast<int>(std::ceil(linf_rad / config.max_step_rad)));
+    const int id = static_cast<int>(edges.size());
+    edges.push_back(edge);
+    edge_of_pair.emplace(key, id);
+    to_check->push_back(id);
+  }
+}
 
-  /// After check_edges: files the edges `ids` (in order) as free, unknown or dropped.
-  /// Counts the free ones.
-  std::size_t file_edges(const std::vector<int>& ids, std::vector<int>* still_unknown) {
-    std::size_t free = 0;
-    for (int id : ids) {
-      Edge& edge = edges[id];
-      if (removed[edge.a] || removed[edge.b]) {
-        edge.status = ConfigStatus::kCollision;
-        std::vector<std::uint32_t>().swap(edge.cells);
-        continue;
+void SbicPrm::Impl::ensure_orders(const std::vector<int>& ids) {
+  for (int id : ids) {
+    const int segments = edges[id].segments;
+    if (static_cast<int>(orders.size()) <= segments) orders.resize(segments + 1);
+    if (orders[segments].empty() && segments > 1) orders[segments] = bisection_order(segments);
+  }
+}
+
+std::size_t SbicPrm::Impl::check_edges(const std::vector<int>& ids, const ConfigOracle& oracle,
+                                       Parallelism parallelism, bool were_free) {
+  ensure_orders(ids);
+  std::vector<std::size_t> checks(ids.size(), 0);
+  const std::size_t tasks =
+      std::min(ids.size(), static_cast<std::size_t>(std::max(1, parallelism.threads)));
+  std::vector<ob::State*> scratch(tasks);
+  for (ob::State*& state : scratch) state = space->allocState();
+  std::vector<CellBits> seen(tasks);
+  for_each_strided(ids.size(), parallelism, [&](std::size_t task, std::size_t i) {
+    ob::State* step = scratch[task];
+    const double* step_values = step->as<ob::RealVectorStateSpace::StateType>()->values;
+    JointVector q_rad{};
+    Edge& edge = edges[ids[i]];
+    const std::vector<int>& steps = order(edge.segments);
+    const double n = edge.segments;
+    // edge.cells is sorted and distinct (empty, or from an earlier, unfinished check); each
+    // step appends its cells, and only those not seen before are kept.
+    std::vector<std::uint32_t>& cells = edge.cells;
+    CellBits& distinct = seen[task];
+    for (std::uint32_t cell : cells) distinct.insert(cell);
+    edge.status = ConfigStatus::kFree;
+    for (; edge.resume < static_cast<int>(steps.size()); ++edge.resume) {
+      space->interpolate(states[edge.a], states[edge.b], steps[edge.resume] / n, step);
+      std::copy(step_values, step_values + 6, q_rad.begin());
+      const std::size_t before = cells.size();
+      const ConfigCheck result = were_free ? oracle.recheck_with_cells(q_rad, &cells)
+                                           : oracle.check_with_cells(q_rad, &cells);
+      std::size_t kept = before;
+      for (std::size_t c = before; c < cells.size(); ++c)
+        if (distinct.insert(cells[c])) cells[kept++] = cells[c];
+      cells.resize(kept);
+      ++checks[i];
+      if (result.status != ConfigStatus::kFree) {
+        edge.status = result.status;
+        edge.blocker = result;
+        break;
       }
-      switch (edge.status) {
-        case ConfigStatus::kFree:
-          commit_free_edge(id);
-          ++free;
-          break;
-        case ConfigStatus::kUnknown: still_unknown->push_back(id); break;
-        case ConfigStatus::kCollision: break;
-      }
     }
-    return free;
-  }
+    distinct.clear(cells);
+    if (edge.status == ConfigStatus::kFree) edge.blocker = ConfigCheck{};
+    if (edge.status == ConfigStatus::kCollision)
+      std::vector<std::uint32_t>().swap(cells);
+    else
+      std::sort(cells.begin(), cells.end());
+  });
+  for (ob::State* state : scratch) space->freeState(state);
+  std::size_t total = 0;
+  for (std::size_t c : checks) total += c;
+  return total;
+}
 
-  /// Classifies `samples` (in parallel into their own slots): free ones become nodes, unknown
-  /// ones join L_u, colliding ones are dropped.
-  void classify(const std::vector<JointVector>& samples, const ConfigOracle& oracle,
-                Parallelism parallelism, RoadmapStats* stats) {
-    std::vector<ConfigCheck> results(samples.size());
-    std::vector<std::vector<std::uint32_t>> cells(samples.size());
-    for_each_strided(samples.size(), parallelism, [&](std::size_t, std::size_t i) {
-      results[i] = oracle.check_with_cells(samples[i], &cells[i]);
-    });
-    stats->samples_checked += samples.size();
-    stats->config_checks += samples.size();
-    for (std::size_t i = 0; i < samples.size(); ++i) {
-      switch (results[i].status) {
-        case ConfigStatus::kFree:
-          push_node(samples[i], std::move(cells[i]));
-          ++stats->samples_newly_free;
-          break;
-        case ConfigStatus::kUnknown: unknown_samples.push_back({samples[i], results[i]}); break;
-        case ConfigStatus::kCollision: ++stats->samples_discarded; break;
-      }
+void SbicPrm::Impl::commit_free_edge(int id) {
+  const Edge& edge = edges[id];
+  adjacency[edge.a].emplace_back(edge.b, id);
+  adjacency[edge.b].emplace_back(edge.a, id);
+  free_edge_list.emplace_back(edge.a, edge.b);
+}
+
+std::size_t SbicPrm::Impl::file_edges(const std::vector<int>& ids,
+                                      std::vector<int>* still_unknown) {
+  std::size_t free = 0;
+  for (int id : ids) {
+    Edge& edge = edges[id];
+    if (removed[edge.a] || removed[edge.b]) {
+      edge.status = ConfigStatus::kCollision;
+      std::vector<std::uint32_t>().swap(edge.cells);
+      continue;
     }
-  }
-
-  /// Puts the nodes [first, num_nodes) into the GNAT, makes and checks their pairs, and files
-  /// the unknown ones in unknown_edges (kept ascending).
-  void connect_from(int first, const ConfigOracle& oracle, Parallelism parallelism,
-                    RoadmapStats* stats) {
-    add_to_nn(first);
-    std::vector<int> to_check;
-    connect_new_nodes(first, parallelism, &to_check);
-    stats->edges_new += to_check.size();
-    stats->config_checks += check_edges(to_check, oracle, parallelism);
-    std::vector<int> unknown;
-    stats->edges_new_free += file_edges(to_check, &unknown);
-    unknown_edges.insert(unknown_edges.end(), unknown.begin(), unknown.end());
-    std::sort(unknown_edges.begin(), unknown_edges.end());
-  }
-
-  /// Takes free edge `id` out of the adjacency lists (free_edge_list is rebuilt by the caller).
-  void uncommit_edge(int id) {
-    const Edge& edge = edges[id];
-    for (const int end : {edge.a, edge.b}) {
-      auto& list = adjacency[end];
-      list.erase(std::remove_if(list.begin(), list.end(),
-                                [id](const std::pair<int, int>& entry) { return entry.second == id; }),
-                 list.end());
+    switch (edge.status) {
+      case ConfigStatus::kFree:
+        commit_free_edge(id);
+        ++free;
+        break;
+      case ConfigStatus::kUnknown: still_unknown->push_back(id); break;
+      case ConfigStatus::kCollision: break;
     }
   }
+  return free;
+}
 
-  /// Removes node `id` with its free edges: it is no longer connected to anything.
-  void remove_node(int id) {
-    removed[id] = 1;
-    nn->remove(id);
-    for (const auto& [v, edge] : adjacency[id]) {
-      edges[edge].status = ConfigStatus::kCollision;
-      std::vector<std::uint32_t>().swap(edges[edge].cells);
-      auto& list = adjacency[v];
-      list.erase(std::remove_if(list.begin(), list.end(),
-                                [id](const std::pair<int, int>& entry) { return entry.first == id; }),
-                 list.end());
+void SbicPrm::Impl::classify(const std::vector<JointVector>& samples, const ConfigOracle& oracle,
+                             Parallelism parallelism, RoadmapStats* stats) {
+  std::vector<ConfigCheck> results(samples.size());
+  std::vector<std::vector<std::uint32_t>> cells(samples.size());
+  for_each_strided(samples.size(), parallelism, [&](std::size_t, std::size_t i) {
+    results[i] = oracle.check_with_cells(samples[i], &cells[i]);
+  });
+  stats->samples_checked += samples.size();
+  stats->config_checks += samples.size();
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    switch (results[i].status) {
+      case ConfigStatus::kFree:
+        push_node(samples[i], std::move(cells[i]));
+        ++stats->samples_newly_free;
+        break;
+      case ConfigStatus::kUnknown: unknown_samples.push_back({samples[i], results[i]}); break;
+      case ConfigStatus::kCollision: ++stats->samples_discarded; break;
     }
-    adjacency[id].clear();
-    knn[id].clear();
-    std::vector<std::uint32_t>().swap(node_cells[id]);
   }
+}
 
-  /// The stale-result pass of update() (see SbicPrm::update): re-checks the free nodes and free
-  /// edges whose cells meet `blocked`, and removes the ones no longer free.
-  void invalidate(const std::vector<std::uint32_t>& blocked, const ConfigOracle& oracle,
-                  Parallelism parallelism, RoadmapStats* stats) {
-    std::vector<int> suspects;
-    for (int id = 0; id < num_nodes_int(); ++id)
-      if (!removed[id] && intersects(node_cells[id], blocked)) suspects.push_back(id);
-    std::vector<ConfigCheck> results(suspects.size());
-    std::vector<std::vector<std::uint32_t>> cells(suspects.size());
-    for_each_strided(suspects.size(), parallelism, [&](std::size_t, std::size_t i) {
-      results[i] = oracle.recheck_with_cells(nodes[suspects[i]], &cells[i]);
-    });
-    stats->stale_nodes_rechecked += suspects.size();
-    stats->config_checks += suspects.size();
-    bool changed = false;
-    for (std::size_t i = 0; i < suspects.size(); ++i) {
-      if (results[i].status == ConfigStatus::kFree) {
-        sort_unique(&cells[i]);
-        node_cells[suspects[i]] = std::move(cells[i]);
-        continue;
-      }
-      remove_node(suspects[i]);
-      ++stats->stale_nodes_removed;
-      changed = true;
-    }
+void SbicPrm::Impl::connect_from(int first, const ConfigOracle& oracle, Parallelism parallelism,
+                                 RoadmapStats* stats) {
+  add_to_nn(first);
+  std::vector<int> to_check;
+  connect_new_nodes(first, parallelism, &to_check);
+  stats->edges_new += to_check.size();
+  stats->config_checks += check_edges(to_check, oracle, parallelism);
+  std::vector<int> unknown;
+  stats->edges_new_free += file_edges(to_check, &unknown);
+  unknown_edges.insert(unknown_edges.end(), unknown.begin(), unknown.end());
+  std::sort(unknown_edges.begin(), unknown_edges.end());
+}
 
-    // Free edges: again from the first step. Unknown ones: their free steps may be stale.
-    std::vector<int> recheck;
-    for (int id = 0; id < static_cast<int>(edges.size()); ++id) {
-      Edge& edge = edges[id];
-      if (edge.status == ConfigStatus::kCollision || !intersects(edge.cells, blocked)) continue;
-      edge.resume = 0;
-      edge.cells.clear();
-      if (edge.status == ConfigStatus::kFree) recheck.push_back(id);
-    }
-    stats->stale_edges_rechecked += recheck.size();
-    stats->config_checks += check_edges(recheck, oracle, parallelism, /*were_free=*/true);
-    for (int id : recheck) {
-      Edge& edge = edges[id];
-      if (edge.status == ConfigStatus::kFree) continue;
-      uncommit_edge(id);
-      ++stats->stale_edges_removed;
-      changed = true;
-      if (edge.status == ConfigStatus::kUnknown)
-        unknown_edges.insert(std::upper_bound(unknown_edges.begin(), unknown_edges.end(), id), id);
-    }
-    if (!changed) return;
-    std::vector<std::pair<int, int>> kept;
-    kept.reserve(free_edge_list.size());
-    for (const auto& [a, b] : free_edge_list)
-      if (edges[edge_of_pair.at(pair_key(a, b))].status == ConfigStatus::kFree)
-        kept.emplace_back(a, b);
-    free_edge_list = std::move(kept);
-  }
-
-  void add_to_nn(int first) {
-    std::vector<int> ids;
-    for (int id = first; id < static_cast<int>(nodes.size()); ++id) ids.push_back(id);
-    if (!ids.empty()) nn->add(ids);
-  }
-
-  std::array<JointLimit, 6> limits{};
-  std::array<JointLimit, 6> box{};
-  SbicPrmConfig config;
-  std::shared_ptr<ob::RealVectorStateSpace> space;
-
-  std::vector<JointVector> nodes;
-  std::vector<std::vector<std::uint32_t>> node_cells;     ///< each node's oracle cells, ascending
-  std::vector<std::uint8_t> removed;                      ///< 1: node removed (stale)
-  std::vector<ob::State*> states;                         ///< node states (for OMPL's metric)
-  std::vector<std::vector<Neighbor>> knn;                 ///< each node's k nearest free nodes
-  std::vector<std::vector<std::pair<int, int>>> adjacency;  ///< (neighbour, edge id), free edges
-  std::unique_ptr<ompl::NearestNeighborsGNAT<int>> nn;    ///< all nodes
-  std::vector<UnknownSample> unknown_samples;             ///< L_u, in sample order
-
-  std::vector<Edge> edges;  ///< every pair checked, whatever its status
-  std::unordered_map<std::uint64_t, int> edge_of_pair;
-  std::vector<int> unknown_edges;  ///< ids of the kUnknown edges, ascending
-  std::vector<std::pair<int, int>> free_edge_list;
-  std::vector<std::vector<int>> orders;  ///< bisection_order(n) at [n], made on demand
-};
+void SbicPrm::Impl::add_to_nn(int first) {
+  std::vector<int> ids;
+  for (int id = first; id < static_cast<int>(nodes.size()); ++id) ids.push_back(id);
+  if (!ids.empty()) nn->add(ids);
+}
 
 SbicPrm::SbicPrm(const RobotConfig& robot, SbicPrmConfig config)
     : impl_(std::make_unique<Impl>(robot, config)) {}
@@ -588,81 +406,6 @@ RoadmapStats SbicPrm::build(const ConfigOracle& oracle, Parallelism parallelism)
   }
   m.classify(samples, oracle, parallelism, &stats);
   m.connect_from(0, oracle, parallelism, &stats);
-  return stats;
-}
-
-RoadmapStats SbicPrm::update(const ConfigOracle& oracle, Parallelism parallelism) {
-  Impl& m = *impl_;
-  RoadmapStats stats;
-  const std::vector<std::uint32_t>& blocked = oracle.blocked_cells();
-  if (!blocked.empty()) m.invalidate(blocked, oracle, parallelism, &stats);
-
-  // L_u: re-check the samples whose witness changed.
-  std::vector<std::size_t> recheck;
-  for (std::size_t i = 0; i < m.unknown_samples.size(); ++i)
-    if (oracle.witness_changed(m.unknown_samples[i].check)) recheck.push_back(i);
-  std::vector<ConfigCheck> results(recheck.size());
-  std::vector<std::vector<std::uint32_t>> cells(recheck.size());
-  for_each_strided(recheck.size(), parallelism, [&](std::size_t, std::size_t i) {
-    results[i] = oracle.check_with_cells(m.unknown_samples[recheck[i]].q_rad, &cells[i]);
-  });
-  stats.samples_checked = recheck.size();
-  stats.config_checks += recheck.size();
-  const int first_new = m.num_nodes_int();
-  {
-    std::vector<Impl::UnknownSample> kept;
-    kept.reserve(m.unknown_samples.size());
-    std::size_t r = 0;
-    for (std::size_t i = 0; i < m.unknown_samples.size(); ++i) {
-      Impl::UnknownSample& sample = m.unknown_samples[i];
-      if (r < recheck.size() && recheck[r] == i) {
-        std::vector<std::uint32_t>& sample_cells = cells[r];
-        const ConfigCheck& result = results[r++];
-        if (result.status == ConfigStatus::kFree) {
-          m.push_node(sample.q_rad, std::move(sample_cells));
-          ++stats.samples_newly_free;
-          continue;
-        }
-        if (result.status == ConfigStatus::kCollision) {
-          ++stats.samples_discarded;
-          continue;
-        }
-        sample.check = result;
-      }
-      kept.push_back(sample);
-    }
-    m.unknown_samples = std::move(kept);
-  }
-  m.add_to_nn(first_new);
-
-  // Unknown edges whose witness changed, then the pairs of the new nodes; one parallel pass.
-  std::vector<int> to_check;
-  std::vector<int> still_unknown;
-  for (int id : m.unknown_edges) {
-    Impl::Edge& edge = m.edges[id];
-    if (m.removed[edge.a] || m.removed[edge.b]) {
-      edge.status = ConfigStatus::kCollision;
-      std::vector<std::uint32_t>().swap(edge.cells);
-      continue;
-    }
-    if (oracle.witness_changed(edge.blocker))
-      to_check.push_back(id);
-    else
-      still_unknown.push_back(id);
-  }
-  stats.edges_rechecked = to_check.size();
-  m.connect_new_nodes(first_new, parallelism, &to_check);
-  stats.edges_new = to_check.size() - stats.edges_rechecked;
-  stats.config_checks += m.check_edges(to_check, oracle, parallelism);
-
-  const std::vector<int> rechecked(to_check.begin(), to_check.begin() + stats.edges_rechecked);
-  const std::vector<int> added(to_check.begin() + stats.edges_rechecked, to_check.end());
-  std::vector<int> unknown_after;
-  stats.edges_newly_free = m.file_edges(rechecked, &unknown_after);
-  stats.edges_new_free = m.file_edges(added, &unknown_after);
-  unknown_after.insert(unknown_after.end(), still_unknown.begin(), still_unknown.end());
-  std::sort(unknown_after.begin(), unknown_after.end());
-  m.unknown_edges = std::move(unknown_after);
   return stats;
 }
 

@@ -5,8 +5,9 @@
 /// the workspace map, free ones connected by a discretised straight-line local planner, and the
 /// unknown ones (and unknown edges) re-checked incrementally after every scan.
 ///
-/// OMPL (state space, seeded sampler, GNAT nearest neighbours) is used inside sbic_prm.cpp only;
-/// nothing of it appears here.
+/// OMPL (state space, seeded sampler, GNAT nearest neighbours) is used inside sbic_prm.cpp,
+/// sbic_prm_update.cpp and their internal header sbic_prm_internal.h only; nothing of it appears
+/// here.
 
 #include <array>
 #include <cstddef>
