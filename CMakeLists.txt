@@ -1,11 +1,13 @@
 cmake_minimum_required(VERSION 3.22)
 project(insitu VERSION 0.1.0 LANGUAGES CXX C)
 
-# Layering, enforced by the targets (a link that is not declared does not compile):
-#   insitu_schemas <- insitu_kernels <- insitu_stages <- insitu_pipeline <- bin/insitu
+# Layering, enforced by the targets (a link that is not declared does not compile: a target's
+# include path holds the headers of what it links and nothing else, cmake/InsituTargets.cmake):
+#   insitu_schemas <- insitu_kernels <- insitu_stages <- insitu_sim <- insitu_pipeline <- bin/insitu
 # insitu_sim (pipeline/sim) holds the true world: scene geometry, the ray-cast scanner, the
 # arm's clearance to the real obstacles. Only insitu_pipeline links it; the planners in
-# insitu_stages never can, so they cannot see the ground truth.
+# insitu_stages never can, so they cannot see the ground truth. tests/layering checks that an
+# upward include fails to compile.
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -79,14 +81,21 @@ include(cmake/InsituTargets.cmake)
 set(INSITU_DATASETS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/datasets)
 
 add_subdirectory(schemas)
+# fuzz/ defines insitu_fuzz_protocol, which tests/fuzz links too, and with INSITU_FUZZ the targets.
+add_subdirectory(fuzz)
 if(INSITU_FUZZ)
-  add_subdirectory(fuzz)
   return()
 endif()
 add_subdirectory(kernels)
 add_subdirectory(stages)
 add_subdirectory(pipeline)
 
+if(BUILD_TESTING OR INSITU_BUILD_BENCHMARKS)
+  # tests/support/*.h: header-only helpers of the tests and benchmarks ("tests/support/foo.h").
+  insitu_header_dir(test_support_dir test_support tests/support)
+  add_library(insitu_test_support INTERFACE)
+  target_include_directories(insitu_test_support INTERFACE ${test_support_dir})
+endif()
 if(BUILD_TESTING)
   enable_testing()
   find_package(GTest REQUIRED)

@@ -3,7 +3,7 @@ file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cp
 foreach(source ${bench_sources})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE insitu_pipeline benchmark::benchmark
+  target_link_libraries(${name} PRIVATE insitu_pipeline insitu_test_support benchmark::benchmark
     insitu_octomap_peer insitu_pcl_peer)
   target_compile_definitions(${name} PRIVATE INSITU_DATASETS_DIR="${INSITU_DATASETS_DIR}")
 endforeach()

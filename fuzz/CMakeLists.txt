@@ -2,8 +2,19 @@
 # clang; see the top-level CMakeLists). Each links insitu_schemas and pipeline/executor_protocol.cpp
 # (compiled once, into insitu_fuzz_protocol), so the fuzz build compiles nothing else of insitu.
 # Run: build-fuzz/bin/scene_fuzz -max_total_time=600 fuzz/corpus/scene  (scripts/fuzz.sh)
-add_library(insitu_fuzz_protocol STATIC ${PROJECT_SOURCE_DIR}/pipeline/executor_protocol.cpp)
+#
+# insitu_fuzz_protocol is defined in every build: tests/fuzz (the corpus replay) links it too.
+# Its headers are fuzz/ and, of pipeline/, the one protocol header it compiles; EXCLUDE_FROM_ALL,
+# it is built only for a target that links it.
+add_library(insitu_fuzz_protocol STATIC EXCLUDE_FROM_ALL
+  ${PROJECT_SOURCE_DIR}/pipeline/executor_protocol.cpp)
+insitu_header_dir(fuzz_header_dir fuzz fuzz pipeline/executor_protocol.h)
+target_include_directories(insitu_fuzz_protocol PUBLIC ${fuzz_header_dir})
 target_link_libraries(insitu_fuzz_protocol PUBLIC insitu_schemas)
+if(NOT INSITU_FUZZ)
+  return()
+endif()
+
 add_custom_target(insitu_fuzz)  # all four, built in parallel (scripts/fuzz.sh)
 foreach(target scene dataset png executor_response)
   add_executable(${target}_fuzz ${target}_fuzz.cpp)

@@ -1,8 +1,17 @@
 # The true world (simulator). Linked by insitu_pipeline only: see the top-level CMakeLists.
+# It links insitu_stages because its SimExecutor implements the Executor interface that the
+# executor stages call (stages/executor.h, beside them); a dependency in this direction shows the
+# simulator nothing it should not see, while the other (stages on sim) would show the planners the
+# true world. Its headers are pipeline/sim/ alone: linking it shows nothing of pipeline/.
 insitu_add_library(insitu_sim ${CMAKE_CURRENT_SOURCE_DIR}/sim
-  PUBLIC_DEPS insitu_kernels
+  PUBLIC_DEPS insitu_stages
   PRIVATE_DEPS embree fcl)
+# Its headers are pipeline/*.h, listed rather than the folder, whose sim/ is insitu_sim's (a new
+# header is linked in by the re-configure its glob triggers).
+file(GLOB pipeline_headers CONFIGURE_DEPENDS RELATIVE ${PROJECT_SOURCE_DIR}
+  ${CMAKE_CURRENT_SOURCE_DIR}/*.h)
 insitu_add_library(insitu_pipeline ${CMAKE_CURRENT_SOURCE_DIR}
+  HEADERS ${pipeline_headers}
   PUBLIC_DEPS insitu_stages insitu_sim
   PRIVATE_DEPS CLI11::CLI11)
 

@@ -4,16 +4,19 @@
 # A test links the least it uses, so the sanitizer builds (scripts/sanitize.sh) of the kernel,
 # schema, scheduler and DAG tests compile neither the stages nor the pipeline: tests/kernels
 # link insitu_kernels (and FCL, arm_map_check_test's peer), tests/schemas insitu_schemas,
-# tests/fuzz insitu_schemas and pipeline/executor_protocol.cpp (what the fuzz targets link), the
-# scheduler and DAG tests insitu_kernels and the two pipeline files they test (they include
-# nothing else of pipeline/ or stages/ but the header-only stages/stage.h). Every other test
-# links insitu_pipeline and the PCL and OctoMap peers, and is built after bin/insitu.
+# tests/fuzz insitu_fuzz_protocol (insitu_schemas and pipeline/executor_protocol.cpp, what the
+# fuzz targets link), the scheduler and DAG tests insitu_kernels and the two pipeline files they
+# test. Every other test links insitu_pipeline and the PCL and OctoMap peers, and is built after
+# bin/insitu. A test sees the headers of what it links and no others (cmake/InsituTargets.cmake),
+# and tests/support's through insitu_test_support.
 #
 # insitu_tests builds every registered test program: one target, so that `cmake --build -j2
 # --target insitu_tests` compiles them in parallel (a list of --target names is built one
 # target after the other by the Makefile generator, and a test program is one file).
 include(GoogleTest)
 add_custom_target(insitu_tests)
+insitu_header_dir(scheduler_header_dir scheduler_tests
+  pipeline/dag.h pipeline/scheduler.h stages/stage.h)
 function(insitu_add_test source)
   file(RELATIVE_PATH rel ${CMAKE_CURRENT_SOURCE_DIR} ${source})
   string(REPLACE "/" "_" name ${rel})
@@ -24,16 +27,19 @@ function(insitu_add_test source)
   elseif(rel MATCHES "^schemas/")
     target_link_libraries(${name} PRIVATE insitu_schemas)
   elseif(rel MATCHES "^fuzz/")
-    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/executor_protocol.cpp)
-    target_link_libraries(${name} PRIVATE insitu_schemas)
+    target_link_libraries(${name} PRIVATE insitu_fuzz_protocol)
   elseif(name MATCHES "^pipeline_(scheduler|dag)_test$")
+    # The headers of the two files compiled in and of the header-only stages/stage.h they include;
+    # nothing else of pipeline/ or stages/.
     target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/dag.cpp ${PROJECT_SOURCE_DIR}/pipeline/scheduler.cpp)
+    target_include_directories(${name} PRIVATE ${scheduler_header_dir})
     target_link_libraries(${name} PRIVATE insitu_kernels)
   else()
     target_link_libraries(${name} PRIVATE insitu_pipeline insitu_octomap_peer insitu_pcl_peer)
     add_dependencies(${name} insitu)
   endif()
-  target_link_libraries(${name} PRIVATE GTest::gtest GTest::gmock GTest::gtest_main ${ARGN})
+  target_link_libraries(${name} PRIVATE insitu_test_support
+    GTest::gtest GTest::gmock GTest::gtest_main ${ARGN})
   target_compile_definitions(${name} PRIVATE
     INSITU_DATASETS_DIR="${INSITU_DATASETS_DIR}"
     INSITU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -52,3 +58,5 @@ foreach(source ${test_sources})
     insitu_add_test(${source})
   endif()
 endforeach()
+
+add_subdirectory(layering)
