@@ -48,6 +48,8 @@ function(insitu_add_test source)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
+add_subdirectory(layering)  # the layering checks (cmake/InsituTargets.cmake)
+
 file(GLOB_RECURSE test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 foreach(source ${test_sources})
   get_filename_component(dir ${source} DIRECTORY)
@@ -58,5 +60,3 @@ foreach(source ${test_sources})
     insitu_add_test(${source})
   endif()
 endforeach()
-
-add_subdirectory(layering)
