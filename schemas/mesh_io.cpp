@@ -12,9 +12,11 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <set>
+#include <sstream>
 #include <string>
 #include <system_error>
 #include <unordered_map>
@@ -108,6 +110,72 @@ void refuse_ply_without_end_header(std::string_view bytes, const std::string& na
     if (i > 0 && (bytes[i - 1] == '\n' || bytes[i - 1] == '\r') && ends) return;
   }
   throw InputError(name, "header", "PLY header without an end_header line");
+}
+
+/// assimp 5.2's binary PLY reader skips the first byte of the data when it is a line-end
+/// character ('\n', '\r', '\0' or '\f'), which shifts every value after it (its issue 5341:
+/// a mesh.ply whose first vertex begins with 0x0a reads as faces out of range). Such data is
+/// rewritten before assimp sees it: a one-byte property "insitu_pad" of value 1 goes first in
+/// each record of the first element, so that the data begins with 1; assimp ignores properties
+/// it does not know. `bytes` comes back unchanged when it is not binary PLY, when the bug cannot
+/// bite, or when the header is one assimp will refuse by itself.
+/// @throws InputError when the data begins with a line-end byte and the first element has a list
+///   property (its records have no fixed size to pad).
+std::string pad_binary_ply(std::string bytes, const std::string& name) {
+  const std::size_t end = bytes.find("end_header");
+  if (bytes.rfind("ply", 0) != 0 || end == std::string::npos) return bytes;
+  const std::size_t body = bytes.find('\n', end);
+  if (body == std::string::npos || body + 1 >= bytes.size()) return bytes;
+  const char first = bytes[body + 1];
+  if (first != '\n' && first != '\r' && first != '\0' && first != '\f') return bytes;
+  std::istringstream header(bytes.substr(0, end));
+  std::string line, element_line;
+  bool binary = false;
+  std::size_t count = 0, stride = 0;
+  std::size_t element_end = std::string::npos;  // where the first element's line ends
+  std::size_t at = 0;
+  while (std::getline(header, line)) {
+    at += line.size() + 1;
+    std::istringstream words(line);
+    std::string word, type;
+    words >> word;
+    if (word == "format") {
+      words >> type;
+      binary = type.rfind("binary", 0) == 0;
+    } else if (word == "element") {
+      if (element_end != std::string::npos) break;  // the second element: done
+      std::string element;
+      if (!(words >> element >> count)) return bytes;
+      element_end = at;
+    } else if (word == "property" && element_end != std::string::npos) {
+      words >> type;
+      if (type == "list")
+        throw InputError(name, "header",
+                         "binary PLY data that begins with a line-end byte after an element with "
+                         "a list (assimp 5.2 misreads it)");
+      static const std::map<std::string, std::size_t> kSizes = {
+          {"char", 1},  {"uchar", 1},  {"int8", 1},   {"uint8", 1},   {"short", 2},
+          {"ushort", 2}, {"int16", 2}, {"uint16", 2}, {"int", 4},     {"uint", 4},
+          {"int32", 4}, {"uint32", 4}, {"float", 4},  {"float32", 4}, {"double", 8},
+          {"float64", 8}};
+      const auto size = kSizes.find(type);
+      if (size == kSizes.end()) return bytes;
+      stride += size->second;
+    }
+  }
+  const std::size_t data = body + 1;
+  if (!binary || element_end == std::string::npos || stride == 0 ||
+      count > (bytes.size() - data) / stride)
+    return bytes;
+  std::string out = bytes.substr(0, element_end) + "property uchar insitu_pad\n" +
+                    bytes.substr(element_end, data - element_end);
+  out.reserve(bytes.size() + count + 32);
+  for (std::size_t r = 0; r < count; ++r) {
+    out += '\x01';
+    out.append(bytes, data + r * stride, stride);
+  }
+  out.append(bytes, data + count * stride, std::string::npos);
+  return out;
 }
 
 /// The file's bytes if it begins like a PLY file (assimp reads such a file whole anyway),
@@ -350,8 +418,10 @@ template <typename Read>
 PointSet points_from_bytes(std::string_view bytes, const std::string& name, Read read) {
   if (const std::optional<OwnCloudLayout> layout = own_cloud_layout(bytes)) return read_own_cloud(bytes, *layout, name);
   refuse_ply_without_end_header(bytes, name);
+  const std::string padded = pad_binary_ply(std::string(bytes), name);
   MeshImporter importer;
-  return points_of(*read_with(importer.get(), name, read), name);
+  return points_of(*read_with(importer.get(), name, [&](Assimp::Importer* i) { return read(i, padded); }),
+                   name);
 }
 
 template <typename T>
@@ -379,8 +449,16 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
     throw InputError(file.string(), "", "unknown mesh format '" + file.extension().string() +
                                             "' (expected .ply, .obj, .stl, .off, .gltf, .glb or .dae)");
   }
-  refuse_ply_without_end_header(head_or_whole_ply(file), file.string());
+  const std::string head = head_or_whole_ply(file);
+  refuse_ply_without_end_header(head, file.string());
   MeshImporter importer;
+  if (head.rfind("ply", 0) == 0) {  // the whole file: read from memory, padded if need be
+    const std::string bytes = pad_binary_ply(head, file.string());
+    const aiScene* scene = read_with(importer.get(), file.string(), [&](Assimp::Importer* i) {
+      return i->ReadFileFromMemory(bytes.data(), bytes.size(), kMeshSteps, "ply");
+    });
+    return flatten(*scene, file.string(), scale);
+  }
   const aiScene* scene = read_with(importer.get(), file.string(), [&](Assimp::Importer* i) {
     return i->ReadFile(file.string(), kMeshSteps);
   });
@@ -390,9 +468,10 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
 TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& format,
                                    const std::string& name, double scale) {
   refuse_ply_without_end_header(bytes, name);
+  const std::string padded = pad_binary_ply(std::string(bytes), name);
   MeshImporter importer;
   const aiScene* scene = read_with(importer.get(), name, [&](Assimp::Importer* i) {
-    return i->ReadFileFromMemory(bytes.data(), bytes.size(), kMeshSteps, format.c_str());
+    return i->ReadFileFromMemory(padded.data(), padded.size(), kMeshSteps, format.c_str());
   });
   return flatten(*scene, name, scale);
 }
@@ -402,13 +481,16 @@ PointSet load_ply_points(const std::filesystem::path& file) {
   std::ifstream in(file, std::ios::binary);
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw InputError(file.string(), "", "read error");
-  return points_from_bytes(bytes, file.string(),
-                           [&](Assimp::Importer* i) { return i->ReadFile(file.string(), 0); });
+  // A PLY file from its (padded) bytes; another format by its name, as assimp reads it.
+  return points_from_bytes(bytes, file.string(), [&](Assimp::Importer* i, const std::string& b) {
+    return b.rfind("ply", 0) == 0 ? i->ReadFileFromMemory(b.data(), b.size(), 0, "ply")
+                                  : i->ReadFile(file.string(), 0);
+  });
 }
 
 PointSet load_ply_points_from_memory(std::string_view bytes, const std::string& name) {
-  return points_from_bytes(bytes, name, [&](Assimp::Importer* i) {
-    return i->ReadFileFromMemory(bytes.data(), bytes.size(), 0, "ply");
+  return points_from_bytes(bytes, name, [](Assimp::Importer* i, const std::string& b) {
+    return i->ReadFileFromMemory(b.data(), b.size(), 0, "ply");
   });
 }
 

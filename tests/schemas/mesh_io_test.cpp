@@ -417,6 +417,31 @@ TEST_F(MeshIoTest, WritePlyMeshRoundTrip) {
   EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 1);
 }
 
+// assimp 5.2 skips a binary PLY's first data byte when it is a line end (its issue 5341); a mesh
+// whose first vertex begins with 0x0a, '\r', '\0' or '\f' must still read back exactly.
+TEST_F(MeshIoTest, BinaryPlyWhoseDataBeginsWithALineEndByte) {
+  for (const std::uint32_t low : {0x0au, 0x0du, 0x00u, 0x0cu}) {
+    TriangleMesh mesh;
+    mesh.vertices.resize(3, 4);
+    mesh.triangles.resize(3, 4);
+    for (int i = 0; i < 4; ++i) {
+      for (int k = 0; k < 3; ++k) mesh.vertices(k, i) = static_cast<float>(kTetraVertices[i][k]);
+      for (int c = 0; c < 3; ++c) mesh.triangles(c, i) = kTetraFaces[i][c];
+    }
+    mesh.vertices(0, 0) = std::bit_cast<float>(0x3f000000u | low);  // 0.5 and a bit
+    const fs::path p = dir_ / "first_byte.ply";
+    write_ply_mesh(p, mesh);
+    std::ifstream in(p, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_EQ(static_cast<unsigned char>(bytes[bytes.find("end_header\n") + 11]), low);
+    const TriangleMesh back = load_mesh(p);
+    EXPECT_EQ(back.vertices, mesh.vertices) << low;
+    EXPECT_EQ(back.triangles, mesh.triangles) << low;
+    const TriangleMesh from_memory = load_mesh_from_memory(bytes, "ply", "first_byte.ply");
+    EXPECT_EQ(from_memory.triangles, mesh.triangles) << low;
+  }
+}
+
 TEST_F(MeshIoTest, WritePlyPointsRoundTrip) {
   PointSet points(5, /*with_normals=*/true, /*with_counts=*/true);
   for (int i = 0; i < 5; ++i) {
