@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "schemas/pose.h"
+#include "stages/executor_stages.h"
 
 namespace insitu {
 
@@ -55,6 +56,8 @@ const char* fault_kind(ExecutorError::Reason reason) {
 
 FaultRecord check_reached(const JointVector& expected_rad, const JointVector& reported_rad,
                           double tolerance_rad, int scan_index, const std::string& during) {
+  // The scan stage's own test, so that a motion it does not scan after is always a fault.
+  if (within_tolerance(expected_rad, reported_rad, tolerance_rad)) return {};
   int worst = 0;
   double worst_rad = 0.0;
   for (int j = 0; j < 6; ++j) {
@@ -64,7 +67,6 @@ FaultRecord check_reached(const JointVector& expected_rad, const JointVector& re
       worst_rad = d;
     }
   }
-  if (worst_rad <= tolerance_rad) return {};
   char numbers[200];
   std::snprintf(numbers, sizeof numbers,
                 "joint %d at %.3f deg, expected %.3f deg (%.3f deg off, more than the %.3f deg "

@@ -10,6 +10,16 @@
 #include "schemas/voxel_grid.h"
 
 namespace insitu {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Milliseconds from t0 to now, for RoadmapPhases.
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+}  // namespace
 
 MapOracle::MapOracle(const ArmMapChecker& checker, const RobotConfig& robot, const Pose& X_FS)
     : checker_(checker), robot_(robot), X_FS_(X_FS) {
@@ -182,10 +192,6 @@ void RoadmapStage::update_prm(BufferStore& buffers) {
   }
   // Voxels seen free and now seen occupied: the roadmap's free nodes and edges near them may
   // be stale (SbicPrm::update re-checks them).
-  using Clock = std::chrono::steady_clock;
-  const auto ms_since = [](Clock::time_point t0) {
-    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-  };
   const Clock::time_point t_prm = Clock::now();
   oracle_->note_turned_occupied(previous_states_);
   previous_states_.assign(map.states().begin(), map.states().end());
@@ -206,10 +212,6 @@ void RoadmapStage::add_goals(BufferStore& buffers) {
   const auto& robot_state = buffers.get<RobotState>("robot_state");
   const auto& view_configs = buffers.get<ViewConfigSet>("view_configs");
   auto& roadmap = buffers.get<Roadmap>("roadmap");
-  using Clock = std::chrono::steady_clock;
-  const auto ms_since = [](Clock::time_point t0) {
-    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-  };
   SbicPrm& prm = *roadmap.prm;
   const Clock::time_point t_goals = Clock::now();
 
