@@ -177,6 +177,14 @@ def row_sbic_update(r):
             fmt_ratio(r.counter("sbic_prm", b, "rebuild_over_update")))
 
 
+def row_simplify(r):
+    b = "BM_PathSearchThenSimplify/iterations:1"
+    return (f"{fmt_time(r.counter('sbic_prm', b, 'simplify_ms'))} per path, "
+            f"{r.counter('sbic_prm', b, 'length_ratio'):.2f} of the roadmap path's length",
+            f"the path search of the same path {fmt_time(r.counter('sbic_prm', b, 'search_ms'))}",
+            f"{fmt_ratio(r.counter('sbic_prm', b, 'simplify_over_search'))} its time")
+
+
 def row_gain(r):
     ours, ref = r.ms("exploration_gain", "BM_ExplorationGain/1/2"), r.ms("exploration_gain", "BM_Reference/1")
     return fmt_time(ours), f"plain reference {fmt_time(ref)} (serial)", fmt_ratio(r.counter("exploration_gain", "BM_ExplorationGain/1/2", "speedup_vs_ref"))
@@ -214,6 +222,7 @@ ROWS = [
     ("arm status against the map (free / unknown / collision), one configuration", "arm_map_check", row_arm_check),
     ("SBIC-PRM build, 6000 samples, synthetic 3 µs status check, 2 threads", "sbic_prm", row_sbic_build),
     ("SBIC-PRM incremental update after a scan reveals part of the space, 2 threads", "sbic_prm", row_sbic_update),
+    ("path simplification (OMPL PathSimplifier, 1° checks) of a roadmap path, synthetic 3 µs status check", "sbic_prm", row_simplify),
     ("MER exploration gain, 2000 roadmap poses × 5000 unknown voxels, 2 threads", "exploration_gain", row_gain),
     ("volumetric view gain (the comparison planners), 4096 centre-facing views × 208 rays into the chair's map, 2 threads",
      "view_gain", row_view_gain),

@@ -14,6 +14,12 @@
 //    update() and, on the same revealed map, a build from scratch; both timed in the same
 //    iteration (same machine load). Counters: update_ms (budget 200 ms), rebuild_ms and
 //    rebuild_over_update = rebuild_ms / update_ms, with the oracle calls of each.
+//  - BM_PathSearchThenSimplify: on the built roadmap with every slab revealed, 16 paths
+//    between nodes of the largest component as the path_search stage makes one (Dijkstra, then
+//    the path checked again against the map at 1 degree steps), and then shortened as the
+//    simplify stage does (stages/path_simplify.h), each timed in the same iteration. Counters:
+//    search_ms and simplify_ms per path, simplify_over_search, and length_ratio (the
+//    simplified paths' length over the roadmap's).
 
 #include <atomic>
 #include <chrono>
@@ -22,6 +28,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "stages/path_search.h"
+#include "stages/path_simplify.h"
 #include "stages/sbic_prm.h"
 
 namespace insitu {
@@ -180,6 +188,45 @@ void BM_UpdateVsRebuild(benchmark::State& state) {
   state.counters["rebuild_oracle_calls"] = static_cast<double>(rebuild_stats.config_checks);
 }
 BENCHMARK(BM_UpdateVsRebuild)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(2);
+
+void BM_PathSearchThenSimplify(benchmark::State& state) {
+  CostlyBoxOracle oracle(slabs(1), kCheckCost);
+  for (std::size_t i = 0; i < 24; ++i) oracle.reveal(i);
+  const SbicPrmConfig config;
+  SbicPrm prm(ur5e(), config);
+  prm.build(oracle, Parallelism{2});
+  // The largest component's nodes, 16 pairs of them spread over it.
+  std::vector<int> largest;
+  for (int n = 0; n < prm.num_nodes(); n += 97) {
+    std::vector<int> c = prm.component(n);
+    if (c.size() > largest.size()) largest = std::move(c);
+  }
+  std::vector<std::pair<int, int>> pairs;
+  for (std::size_t k = 0; k < 16 && largest.size() > 1; ++k)
+    pairs.emplace_back(largest[(k * 7919) % largest.size()], largest[(k * 104729 + 13) % largest.size()]);
+  double search_ms = 0, simplify_ms = 0, before = 0, after = 0;
+  for (auto _ : state) {
+    for (const auto& [a, b] : pairs) {
+      auto start = std::chrono::steady_clock::now();
+      const PathResult found = prm.shortest_path(a, b);
+      const bool free = path_is_free(found.waypoints_rad, oracle, config.max_step_rad);
+      search_ms += ms_since(start);
+      benchmark::DoNotOptimize(free);
+      start = std::chrono::steady_clock::now();
+      const SimplifyResult r = simplify_path(found.waypoints_rad, ur5e(), oracle, config.max_step_rad, 1);
+      simplify_ms += ms_since(start);
+      before += r.length_before_rad;
+      after += r.length_after_rad;
+    }
+  }
+  const double n = static_cast<double>(state.iterations() * pairs.size());
+  state.counters["search_ms"] = search_ms / n;
+  state.counters["simplify_ms"] = simplify_ms / n;
+  state.counters["simplify_over_search"] = simplify_ms / search_ms;
+  state.counters["length_ratio"] = after / before;
+  state.counters["paths"] = static_cast<double>(pairs.size());
+}
+BENCHMARK(BM_PathSearchThenSimplify)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 }  // namespace
 }  // namespace insitu

@@ -69,13 +69,19 @@ RunFigures run_figures(const nlohmann::json& report) {
   f.seed = field(report, "seed", "").get<std::uint64_t>();
   f.termination = field(report, "termination", "").get<std::string>();
   const nlohmann::json& scans = field(report, "scans", "");
-  for (const nlohmann::json& s : scans)
+  std::vector<double> robot_s;  // after each scan, while every scan has its times
+  for (const nlohmann::json& s : scans) {
     f.coverage.push_back(s.contains("coverage") ? s["coverage"].get<double>() : 0.0);
+    if (s.contains("motion_s") && s.contains("scan_s") && robot_s.size() + 1 == f.coverage.size())
+      robot_s.push_back((robot_s.empty() ? 0.0 : robot_s.back()) + s["motion_s"].get<double>() +
+                        s["scan_s"].get<double>());
+  }
   f.scans = static_cast<int>(f.coverage.size());
   for (int l = 0; l < 3; ++l)
     for (std::size_t i = 0; i < f.coverage.size(); ++i)
       if (f.coverage[i] >= kCompareLevels[l]) {
         f.scans_to[l] = static_cast<int>(i) + 1;
+        if (i < robot_s.size()) f.robot_s_to[l] = robot_s[i];
         break;
       }
   f.final_coverage = f.coverage.empty() ? 0.0 : f.coverage.back();
@@ -126,12 +132,14 @@ std::vector<GroupFigures> group_figures(const std::vector<RunFigures>& runs,
     g.scene = sorted[i]->scene;
     g.planner = sorted[i]->planner;
     g.runs = j - i;
-    std::vector<double> to[3], final_coverage, scans, path, compute;
+    std::vector<double> to[3], robot_to[3], final_coverage, scans, path, compute;
     std::size_t longest = 0;
     for (std::size_t k = i; k < j; ++k) {
       const RunFigures& r = *sorted[k];
       for (int l = 0; l < 3; ++l)
         if (r.scans_to[l]) to[l].push_back(*r.scans_to[l]);
+      for (int l = 0; l < 3; ++l)
+        if (r.robot_s_to[l]) robot_to[l].push_back(*r.robot_s_to[l]);
       final_coverage.push_back(r.final_coverage);
       scans.push_back(r.scans);
       path.push_back(r.path_length_rad);
@@ -140,6 +148,7 @@ std::vector<GroupFigures> group_figures(const std::vector<RunFigures>& runs,
       longest = std::max(longest, r.coverage.size());
     }
     for (int l = 0; l < 3; ++l) g.scans_to[l] = spread_of(to[l]);
+    for (int l = 0; l < 3; ++l) g.robot_s_to[l] = spread_of(robot_to[l]);
     g.final_coverage = spread_of(final_coverage);
     g.scans = spread_of(scans);
     g.path_length_rad = spread_of(path);
@@ -177,7 +186,9 @@ std::string scans_to_text(const Spread& s, std::size_t runs) {
 constexpr const char* kIntro =
     "Per scene and planner, over the seeds: mean (min-max). Scans are counted from 1 (the "
     "initial scan included); scans to X% are over the runs that reached X% (with how many "
-    "did, where not all). Path length in joint space, radians. Compute: the median compute "
+    "did, where not all). Robot time to X%: the arm's motion and scanning, seconds, from the "
+    "start to the scan that reached X% (\"not timed\" for reports without it). Path length in "
+    "joint space, radians. Compute: the median compute "
     "per iteration of each run (wall time: varies from run to run).";
 
 std::string missing_text(std::size_t missing_runs) {
@@ -186,12 +197,17 @@ std::string missing_text(std::size_t missing_runs) {
 
 // The columns of a scene's table; wall-time figures (compute) last.
 constexpr const char* kTableColumns[] = {
-    "planner", "runs", "scans to 80%", "scans to 90%", "scans to 95%", "final coverage", "scans",
-    "termination", "path length, rad", "compute per iteration, ms"};
+    "planner", "runs", "scans to 80%", "scans to 90%", "scans to 95%", "robot time to 80%, s",
+    "robot time to 90%, s", "robot time to 95%, s", "final coverage", "scans", "termination",
+    "path length, rad", "compute per iteration, ms"};
 
 std::vector<std::string> table_cells(const GroupFigures& g) {
   std::vector<std::string> cells{g.planner, std::to_string(g.runs)};
   for (int l = 0; l < 3; ++l) cells.push_back(scans_to_text(g.scans_to[l], g.runs));
+  for (int l = 0; l < 3; ++l)
+    cells.push_back(g.robot_s_to[l].n == 0 && g.scans_to[l].n > 0
+                        ? std::string("not timed")
+                        : scans_to_text(g.robot_s_to[l], g.runs));
   cells.insert(cells.end(), {spread_text(g.final_coverage, 3), spread_text(g.scans, 1),
                              terminations_text(g.terminations), spread_text(g.path_length_rad, 1),
                              spread_text(g.compute_median_ms, 0)});
@@ -255,7 +271,10 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
   csv << ",final_coverage_mean,final_coverage_min,final_coverage_max,scans_mean,scans_min,"
          "scans_max,complete,no_progress,max_scans,path_length_rad_mean,path_length_rad_min,"
          "path_length_rad_max,compute_median_ms_mean,compute_median_ms_min,"
-         "compute_median_ms_max\n";
+         "compute_median_ms_max";
+  for (const char* l : kLevelNames)
+    csv << ",robot_s_to_" << l << "_mean,robot_s_to_" << l << "_min,robot_s_to_" << l << "_max";
+  csv << "\n";
   auto spread = [](const Spread& s, int digits) {
     return fixed(s.mean, digits) + "," + fixed(s.min, digits) + "," + fixed(s.max, digits);
   };
@@ -270,7 +289,10 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
           << (g.scans_to[l].n ? spread(g.scans_to[l], 2) : std::string(",,"));
     csv << "," << spread(g.final_coverage, 4) << "," << spread(g.scans, 2) << ","
         << count("complete") << "," << count("no_progress") << "," << count("max_scans") << ","
-        << spread(g.path_length_rad, 3) << "," << spread(g.compute_median_ms, 1) << "\n";
+        << spread(g.path_length_rad, 3) << "," << spread(g.compute_median_ms, 1);
+    for (int l = 0; l < 3; ++l)
+      csv << "," << (g.robot_s_to[l].n ? spread(g.robot_s_to[l], 1) : std::string(",,"));
+    csv << "\n";
   }
   return csv.str();
 }
@@ -278,12 +300,15 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
 std::string runs_csv(const std::vector<RunFigures>& runs) {
   std::ostringstream csv;
   csv << "scene,planner,seed,scans,termination,scans_to_80,scans_to_90,scans_to_95,"
-         "final_coverage,path_length_rad,compute_median_ms,wall_s\n";
+         "final_coverage,path_length_rad,compute_median_ms,wall_s,robot_s_to_80,robot_s_to_90,"
+         "robot_s_to_95\n";
   for (const RunFigures& r : runs) {
     csv << r.scene << "," << r.planner << "," << r.seed << "," << r.scans << "," << r.termination;
     for (int l = 0; l < 3; ++l) csv << "," << (r.scans_to[l] ? std::to_string(*r.scans_to[l]) : "");
     csv << "," << fixed(r.final_coverage, 4) << "," << fixed(r.path_length_rad, 3) << ","
-        << fixed(r.compute_median_ms, 1) << "," << fixed(r.wall_s, 1) << "\n";
+        << fixed(r.compute_median_ms, 1) << "," << fixed(r.wall_s, 1);
+    for (int l = 0; l < 3; ++l) csv << "," << (r.robot_s_to[l] ? fixed(*r.robot_s_to[l], 1) : "");
+    csv << "\n";
   }
   return csv.str();
 }

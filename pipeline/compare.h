@@ -52,6 +52,9 @@ struct RunFigures {
   std::string termination;
   std::vector<double> coverage;  ///< per scan, in order (0 where a scan has none)
   std::optional<int> scans_to[3];  ///< per kCompareLevels
+  /// Robot time (motion and scanning, report.json's motion_s + scan_s summed from the first
+  /// scan) until the scan that reached each level; empty where the report has no robot time.
+  std::optional<double> robot_s_to[3];
   double final_coverage = 0;
   int scans = 0;
   double path_length_rad = 0;
@@ -75,6 +78,7 @@ struct GroupFigures {
   std::string planner;
   std::size_t runs = 0;
   Spread scans_to[3];  ///< over the runs that reached the level (n = how many did)
+  Spread robot_s_to[3];  ///< the same, in robot time (over the runs that have it)
   Spread final_coverage, scans, path_length_rad, compute_median_ms;
   std::map<std::string, int> terminations;
   /// Mean coverage over the runs after scan n (index n - 1); a run that ended earlier counts

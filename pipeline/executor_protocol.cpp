@@ -71,6 +71,8 @@ MoveResponse move_response_from_json(const json& response) {
   move.path_length_rad = response.at("path_length_rad").get<double>();
   move.reached = response.at("reached").get<bool>();
   move.message = response.value("message", std::string());
+  if (response.contains("duration_s"))
+    move.duration_s = finite_number_from_json(response["duration_s"], "", "/duration_s");
   return move;
 }
 
@@ -80,6 +82,8 @@ ScanResponse scan_response_from_json(const json& response) {
   scan.X_WS = pose_from_json_quat_wxyz(response.at("scanner_pose"), "", "/scanner_pose");
   scan.range_scale_m = response.at("range_scale_m").get<double>();
   scan.png = response.at("png").get<std::string>();
+  if (response.contains("duration_s"))
+    scan.duration_s = finite_number_from_json(response["duration_s"], "", "/duration_s");
   return scan;
 }
 

@@ -8,6 +8,7 @@
 ///
 /// Depends on schemas/ only, so the fuzz build compiles this file alone beside insitu_schemas.
 
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -49,6 +50,7 @@ struct MoveResponse {
   JointVector reported_rad{};   ///< where the arm reports it stopped
   bool reached = true;
   double path_length_rad = 0.0;
+  std::optional<double> duration_s;  ///< how long it took, when the driver says
   std::string message;          ///< the driver's, may be empty
 };
 /// @throws InputError as joints_from_response().
@@ -60,6 +62,7 @@ struct ScanResponse {
   Pose X_WS = Pose::Identity(); ///< scanner pose in the world, as reported
   double range_scale_m = 0.0;   ///< metres per PNG sample (the schema makes it positive)
   std::string png;              ///< as sent: absolute, or relative to the working directory
+  std::optional<double> duration_s;  ///< how long it took, when the driver says
 };
 /// @throws InputError as joints_from_response(), and pose_from_json_quat_wxyz() for
 ///         "/scanner_pose" (a quaternion far from unit norm, a non-finite number).

@@ -342,6 +342,7 @@ ExternalExecutor::ExternalExecutor(std::string command, const ScannerConfig& sca
   try {
     const json response = call("hello", {{"op", "hello"}, {"protocol", kExecutorProtocolVersion}});
     reported_rad_ = joints_from(response, "hello");
+    timed_moves_ = response.value("timed_moves", false);
   } catch (...) {
     shutdown();
     throw;
@@ -456,7 +457,8 @@ JointVector ExternalExecutor::joints_from(const json& response, const std::strin
   }
 }
 
-MotionResult ExternalExecutor::move(const std::vector<JointVector>& path_rad) {
+MotionResult ExternalExecutor::move(const JointTrajectory& trajectory) {
+  const std::vector<JointVector>& path_rad = trajectory.waypoints_rad;
   MotionResult result;
   if (path_rad.empty()) {
     result.reported_rad = reported_rad_;
@@ -474,7 +476,13 @@ MotionResult ExternalExecutor::move(const std::vector<JointVector>& path_rad) {
     }
     path_deg.push_back(std::move(q_deg));
   }
-  const json response = call("move", {{"op", "move"}, {"path_deg", std::move(path_deg)}});
+  json request = {{"op", "move"}, {"path_deg", std::move(path_deg)}};
+  if (timed_moves_) {
+    if (trajectory.times_s.size() != path_rad.size())
+      throw std::invalid_argument("ExternalExecutor::move: times_s does not have one entry per waypoint");
+    request["times_s"] = trajectory.times_s;
+  }
+  const json response = call("move", request);
   MoveResponse move;
   try {
     move = move_response_from_json(response);
@@ -483,6 +491,7 @@ MotionResult ExternalExecutor::move(const std::vector<JointVector>& path_rad) {
   }
   result.reported_rad = move.reported_rad;
   result.path_length_rad = move.path_length_rad;
+  result.duration_s = move.duration_s.value_or(trajectory.times_s.empty() ? 0.0 : trajectory.times_s.back());
   if (!move.reached) {
     result.status = MotionResult::Status::kFailed;
     result.message = move.message;
@@ -505,6 +514,7 @@ Scan ExternalExecutor::scan(int index) {
   scan.index = index;
   scan.joint_rad = reply.joint_rad;
   scan.X_WS = reply.X_WS;
+  scan.duration_s = reply.duration_s.value_or(scanner_.scan_time_s);
   // The PNG is read as a dataset's range image: same size check, same samples-to-metres rule.
   Dataset format;
   format.scanner = scanner_;

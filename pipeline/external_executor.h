@@ -5,12 +5,18 @@
 /// protocol's reference). `insitu sim-driver` (pipeline/sim_driver.h) is the reference driver.
 ///
 ///   insitu -> driver                              driver -> insitu
-///   {"op": "hello", "protocol": 1}                {"ok": true, "protocol": 1, "joint_deg": [6]}
-///   {"op": "move", "path_deg": [[6], ...]}        {"ok": true, "reached": b, "joint_deg": [6],
-///                                                  "path_length_rad": x, "message": "..."}
+///   {"op": "hello", "protocol": 1}                {"ok": true, "protocol": 1, "joint_deg": [6],
+///                                                  ["timed_moves": true]}
+///   {"op": "move", "path_deg": [[6], ...],        {"ok": true, "reached": b, "joint_deg": [6],
+///    ["times_s": [t, ...]]}                        "path_length_rad": x, ["duration_s": t,]
+///                                                  "message": "..."}
 ///   {"op": "scan", "index": i}                    {"ok": true, "png": "path.png",
 ///                                                  "range_scale_m": s, "joint_deg": [6],
-///                                                  "scanner_pose": {"xyz", "quat_wxyz"}}
+///                                                  "scanner_pose": {"xyz", "quat_wxyz"},
+///                                                  ["duration_s": t]}
+///
+/// The keys in brackets are optional: times_s goes only to a driver whose hello said
+/// timed_moves, so a driver written before them never sees it.
 ///   {"op": "bye"}                                 {"ok": true}, then the driver exits
 ///   any request                                   {"ok": false, "error": "..."}
 
@@ -113,14 +119,18 @@ class ExternalExecutor final : public Executor {
   /// One move request. An empty path sends nothing and returns kReached at the last reported
   /// configuration with length 0. "reached": false -> MotionResult::Status::kFailed with the
   /// driver's message (or a generic one if it gave none).
-  /// @throws std::invalid_argument for a non-finite joint angle in `path_rad`;
+  /// The motion's duration is the driver's duration_s, or else the trajectory's planned time.
+  /// @throws std::invalid_argument for a non-finite joint angle in the trajectory;
   ///         ExecutorError as the constructor, and kStopped.
-  MotionResult move(const std::vector<JointVector>& path_rad) override;
+  MotionResult move(const JointTrajectory& trajectory) override;
   /// One scan request; the Scan carries the reported pose and joints, the image decoded from the
-  /// driver's PNG. @throws std::invalid_argument if index < 0; ExecutorError as move().
+  /// driver's PNG, and the driver's duration_s or else the scanner's scan_time_s.
+  /// @throws std::invalid_argument if index < 0; ExecutorError as move().
   Scan scan(int index) override;
 
   const std::string& command() const { return command_; }
+  /// Whether the driver's hello said timed_moves (it is sent each move's times_s).
+  bool timed_moves() const { return timed_moves_; }
 
  private:
   std::string label() const;
@@ -139,6 +149,7 @@ class ExternalExecutor final : public Executor {
   ExternalExecutorConfig config_;
   std::unique_ptr<DriverProcess> process_;
   JointVector reported_rad_{};
+  bool timed_moves_ = false;
   std::string last_line_;  ///< the last response line read
 };
 

@@ -51,7 +51,9 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
                            second_tier_active),
       second_roadmap_(stage_name::kSecondTierRoadmapUpdate, roadmap_, {"second_tier"}, second_tier_active),
       second_path_search_(stage_name::kSecondTierPathSearch, path_search_, {"second_tier"},
-                          second_tier_active) {}
+                          second_tier_active),
+      simplify_(scene.robot, PathSimplifyConfig{.enabled = config.simplify.enabled,
+                                                .seed = config.seed}) {}
 
 void Planning::emplace_buffers(BufferStore& buffers) const {
   buffers.emplace<TargetSet>("active_targets");
@@ -73,7 +75,7 @@ std::vector<Stage*> Planning::stages() {
   return {&planned_nbv_,          &planned_roadmap_,    &view_configs_,
           &roadmap_.goals_stage(), &path_search_,        &explore_,
           &second_tier_,           &second_view_configs_, &second_roadmap_,
-          &second_path_search_,    &next_view_};
+          &second_path_search_,    &next_view_,          &simplify_};
 }
 
 std::vector<std::string> Planning::carried_buffers() {

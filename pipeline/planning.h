@@ -6,7 +6,7 @@
 ///   (nbv -> view_configs) || roadmap_update; then roadmap_goals -> path_search -> explore
 ///       -> second_tier
 ///       -> [second_tier_view_configs -> second_tier_roadmap_update -> second_tier_path_search]
-///       -> next_view
+///       -> next_view -> simplify
 ///
 /// nbv ranks the viewpoints (with the planner PlanningConfig::planner names,
 /// stages/view_planner.h) for the targets still worth a view (active_targets); view_configs
@@ -15,7 +15,8 @@
 /// robot and the free view configurations as nodes; path_search takes the first reachable
 /// modeling view; explore, when there is none, picks the MER exploration view.
 /// The bracketed branch is the second tier of the 15% rule (stages/second_tier.h), which runs
-/// only when the first tier found nothing to do; next_view joins the branches. None of them
+/// only when the first tier found nothing to do; next_view joins the branches, and simplify
+/// shortens the path it chose (stages/path_simplify.h). None of them
 /// runs in the initial iteration (IterationInput). The roadmap persists from call to call.
 
 #include <memory>
@@ -33,6 +34,7 @@
 #include "stages/second_tier.h"
 #include "stages/stage.h"
 #include "stages/view_config_stage.h"
+#include "stages/path_simplify.h"
 #include "stages/view_planner.h"
 
 namespace insitu {
@@ -65,6 +67,9 @@ struct PlanningConfig {
   /// inside the object with every configuration in collision.
   std::size_t fallback_max_candidates = 262144;
   std::size_t fallback_max_configs = 262144;
+  /// Shortening the chosen path before it is executed (stages/path_simplify.h); its seed is
+  /// `seed`.
+  PathSimplifyConfig simplify;
   std::uint64_t seed = 1;
 };
 
@@ -76,7 +81,7 @@ class Planning {
   /// (perception's). Those read before they are written in an iteration are carried from one
   /// iteration to the next: carried_buffers().
   void emplace_buffers(BufferStore& buffers) const;
-  /// The planning stages, in program order (the file comment), ending with next_view.
+  /// The planning stages, in program order (the file comment), ending with simplify.
   std::vector<Stage*> stages();
   /// What the planning stages read from before the iteration (graph inputs).
   static std::vector<std::string> carried_buffers();
@@ -100,6 +105,7 @@ class Planning {
   GatedStage second_roadmap_;  ///< roadmap_ once more, with the second tier's configurations
   GatedStage second_path_search_;
   NextViewStage next_view_;
+  PathSimplifyStage simplify_;
 };
 
 }  // namespace insitu

@@ -44,6 +44,8 @@ RunReport run_process(const ProcessOptions& options) {
                   : scan.index == 0          ? ScanKind::kInitial
                                              : ScanKind::kModeling;
     record.path_length_rad = entry.origin.path_length_rad.value_or(0.0);
+    record.motion_s = entry.origin.motion_s;
+    record.scan_s = entry.origin.scan_s;
     record.joint_rad = scan.joint_rad;
     record.X_WS = scan.X_WS;
     perception.describe(&record);

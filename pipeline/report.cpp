@@ -39,6 +39,9 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   using json = nlohmann::ordered_json;
   json scans = json::array();
   double total_path_rad = 0.0;
+  // Robot time is summed only when every scan says how long it took.
+  double total_motion_s = 0.0, total_scan_s = 0.0;
+  bool timed = !report.scans.empty();
   int modeling = 0;
   int exploration = 0;
   // The worst registration error of the scans whose points joined the model (the model grew):
@@ -62,6 +65,8 @@ nlohmann::ordered_json to_json(const RunReport& report) {
                    {"targets", s.targets},
                    {"model_points", s.model_points},
                    {"stage_ms", s.stage_ms}};
+    if (s.motion_s) record["motion_s"] = *s.motion_s;
+    if (s.scan_s) record["scan_s"] = *s.scan_s;
     if (s.coverage) record["coverage"] = *s.coverage;
     if (!s.registration.empty()) record["registration"] = s.registration;
     const auto pose_error = [](const ScanRecord::PoseError& e) {
@@ -88,6 +93,12 @@ nlohmann::ordered_json to_json(const RunReport& report) {
     if (s.exploration_gain) record["exploration_gain"] = *s.exploration_gain;
     scans.push_back(std::move(record));
     total_path_rad += s.path_length_rad;
+    if (s.motion_s && s.scan_s) {
+      total_motion_s += *s.motion_s;
+      total_scan_s += *s.scan_s;
+    } else {
+      timed = false;
+    }
     modeling += s.kind == ScanKind::kModeling ? 1 : 0;
     exploration += s.kind == ScanKind::kExploration ? 1 : 0;
   }
@@ -131,6 +142,11 @@ nlohmann::ordered_json to_json(const RunReport& report) {
                  {"path_length_rad", total_path_rad},
                  {"compute", compute},
                  {"roadmap", roadmap}};
+  if (timed) {
+    totals["motion_s"] = total_motion_s;
+    totals["scan_s"] = total_scan_s;
+    totals["robot_time_s"] = total_motion_s + total_scan_s;
+  }
   if (worst_object_m)
     totals["max_registration_error"] = {{"object_mm", *worst_object_m * 1e3},
                                         {"rotation_deg", rad_to_deg(*worst_rotation_rad)}};

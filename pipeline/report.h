@@ -33,6 +33,9 @@ struct ScanRecord {
   /// of the run.
   Pose model_X_WS = Pose::Identity();
   double path_length_rad = 0.0;        ///< joint-space length of the path to this view
+  /// Robot time: how long the motion to this view and the scan took, seconds (kernels/
+  /// joint_trajectory.h, the scanner's scan_time_s). Unknown for a dataset that does not say.
+  std::optional<double> motion_s, scan_s;
   int targets = 0;                     ///< target patches after this scan
   int model_points = 0;                ///< object model size after this scan
   std::optional<double> coverage;      ///< where the scene has ground truth

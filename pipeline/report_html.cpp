@@ -30,8 +30,8 @@ constexpr std::string_view kStageColours[] = {
     "#d62728", "#ff9896", "#ff7f0e", "#ffbb78", "#9467bd", "#b39ddb",
     // path_search, explore, second_tier, its view_configs, roadmap_update, path_search
     "#c5b0d5", "#8c564b", "#ffd27f", "#ffe4b5", "#d1c4e9", "#e1d5f0",
-    // next_view, mesh
-    "#c49c94", "#e377c2"};
+    // next_view, simplify, mesh
+    "#c49c94", "#dcc6c0", "#e377c2"};
 static_assert(std::size(kStageColours) == kNumStages, "a colour for each stage of kStages");
 constexpr std::array<std::string_view, 6> kMoreStageColours{"#7f7f7f", "#bcbd22", "#17becf",
                                                             "#f7b6d2", "#c49c94", "#9edae5"};
@@ -117,11 +117,15 @@ std::string plots(const RunReport& report) {
 
 std::string summary(const RunReport& report) {
   int modeling = 0, exploration = 0;
-  double path_rad = 0;
+  double path_rad = 0, motion_s = 0, scan_s = 0;
+  bool timed = !report.scans.empty();
   for (const ScanRecord& s : report.scans) {
     modeling += s.kind == ScanKind::kModeling;
     exploration += s.kind == ScanKind::kExploration;
     path_rad += s.path_length_rad;
+    timed = timed && s.motion_s && s.scan_s;
+    motion_s += s.motion_s.value_or(0.0);
+    scan_s += s.scan_s.value_or(0.0);
   }
   std::vector<double> sorted = report.compute_ms;
   std::sort(sorted.begin(), sorted.end());
@@ -135,6 +139,9 @@ std::string summary(const RunReport& report) {
   }
   if (report.planner != "process") {
     out << "<dt>path length</dt><dd>" << fixed(path_rad, 2) << " rad (joint space)</dd>\n";
+    if (timed)
+      out << "<dt>robot time</dt><dd>" << fixed(motion_s + scan_s, 1) << " s (" << fixed(motion_s, 1)
+          << " s moving, " << fixed(scan_s, 1) << " s scanning)</dd>\n";
     out << "<dt>safety</dt><dd>" << report.safety.collisions << " collisions, minimum clearance "
         << fixed(report.safety.min_clearance_m, 3) << " m over " << report.checked_configurations
         << " configurations</dd>\n";
@@ -191,7 +198,7 @@ bool any_coverage(const RunReport& report) {
 std::string scan_columns(const RunReport& report) {
   return std::string("<th>scan</th><th class=\"text\">kind</th><th>targets</th><th>model points</th>") +
          (any_coverage(report) ? "<th>coverage</th>" : "") +
-         "<th>path (rad)</th><th>compute (s)</th><th class=\"text\">registration</th><th class=\"text\">why</th>";
+         "<th>path (rad)</th><th>robot (s)</th><th>compute (s)</th><th class=\"text\">registration</th><th class=\"text\">why</th>";
 }
 
 std::string scan_rows(const RunReport& report) {
@@ -201,7 +208,9 @@ std::string scan_rows(const RunReport& report) {
     out << "<tr><td>" << s.index << "</td><td class=\"text\">" << to_string(s.kind) << "</td><td>" << s.targets
         << "</td><td>" << s.model_points << "</td>";
     if (coverage) out << "<td>" << (s.coverage ? fixed(*s.coverage, 3) : std::string("")) << "</td>";
-    out << "<td>" << fixed(s.path_length_rad, 2) << "</td><td>" << fixed(iteration_compute_ms(s.stage_ms) / 1000.0, 2)
+    out << "<td>" << fixed(s.path_length_rad, 2) << "</td><td>"
+        << (s.motion_s && s.scan_s ? fixed(*s.motion_s + *s.scan_s, 1) : std::string("")) << "</td><td>"
+        << fixed(iteration_compute_ms(s.stage_ms) / 1000.0, 2)
         << "</td><td class=\"text\">" << html_escape(s.registration) << "</td><td class=\"text\">";
     if (s.view_votes && s.view_targets) out << "seen by " << *s.view_votes << " of " << *s.view_targets << " targets";
     if (s.view_tier && *s.view_tier == 2) out << " (second tier)";

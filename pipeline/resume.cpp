@@ -92,6 +92,8 @@ bool replay_recorded_scans(const Dataset& dataset, ScanLoop& loop, ModelEvaluato
     entry.joint_rad = scan.joint_rad;
     entry.X_WS = scan.X_WS;
     entry.path_length_rad = recorded.origin.path_length_rad.value_or(0.0);
+    entry.motion_s = recorded.origin.motion_s;
+    entry.scan_s = recorded.origin.scan_s;
     // As the live loop did after this scan: a modeling scan's targets get their attempt and
     // its viewpoint is visited (stages/attempts.h); a dataset without kinds counts none.
     ScanOrigin origin = recorded.origin;

@@ -24,7 +24,7 @@ ScanLoop::ScanLoop(const Scene& scene, Executor& executor, DatasetWriter& datase
     : perception_(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot, parallelism,
                   config.pose_sigma, config.refine_poses, &buffers_),
       planning_(scene, config.planning, parallelism),
-      move_(executor),
+      move_(executor, scene.robot.scaled_rate_limits()),
       scan_(executor, config.first_index, config.tolerance_rad, dataset.dataset().range_scale_m),
       record_(dataset),
       attempts_(scene.scanner, AttemptsConfig{.max_attempts = config.planning.max_attempts,

@@ -7,7 +7,7 @@
 ///   planning (pipeline/planning.h):
 ///     (nbv -> view_configs) || roadmap_update; roadmap_goals -> path_search -> explore
 ///     -> second_tier -> [the second tier's view_configs, roadmap_update, path_search]
-///     -> next_view
+///     -> next_view -> simplify
 ///   executor (stages/executor_stages.h, stages/record_stage.h):
 ///     move -> scan -> record
 ///   perception (pipeline/perception.h):
@@ -80,6 +80,8 @@ class ScanLoop {
   const Planning& planning() const { return planning_; }
   /// The last iteration's choice, motion and scan (as the executor gave it).
   const NextView& next_view() const { return buffers_.get<NextView>("next_view"); }
+  /// The path the arm was sent along: next_view()'s, simplified.
+  const PlannedPath& path() const { return buffers_.get<PlannedPath>("path"); }
   const MotionResult& motion() const { return buffers_.get<MotionResult>("motion"); }
   const Scan& taken() const { return buffers_.get<Scan>("taken"); }
   const ViewCandidates& views() const { return buffers_.get<ViewCandidates>("views"); }

@@ -289,6 +289,7 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
   planning_config_.planner = options.planner;
   planning_config_.nbv.min_fraction = options.min_view_fraction;
   planning_config_.fallback_min_fraction = options.second_tier_fraction;
+  planning_config_.simplify.enabled = options.simplify_paths;
   loop_ = std::make_unique<ScanLoop>(
       scene, executor_, *dataset_,
       ScanLoopConfig{.planning = planning_config_, .first_index = recorded_scans_,
@@ -434,7 +435,7 @@ std::optional<ScanRecord> ScanRun::take_entry(const RunResult& run, ScanKind kin
   const int index = static_cast<int>(report_.scans.size());
   const char* phase = to_string(kind);
   trace_.set_iteration_phase(index, phase);
-  const std::vector<JointVector>& path = loop_->next_view().plan.path_rad;
+  const std::vector<JointVector>& path = loop_->path().waypoints_rad;
   if (run_executor_.path_safety) run_executor_.path_safety->add(path);
   const MotionResult& motion = loop_->motion();
   if (!motion) {
@@ -457,6 +458,8 @@ std::optional<ScanRecord> ScanRun::take_entry(const RunResult& run, ScanKind kin
   entry.joint_rad = taken.joint_rad;
   entry.X_WS = taken.X_WS;
   entry.path_length_rad = motion.path_length_rad;
+  entry.motion_s = motion.duration_s;
+  entry.scan_s = taken.duration_s;
   trace_.add_run(run, index, phase, entry.stage_ms);
   const Perception& perception = loop_->perception();
   perception.describe(&entry);

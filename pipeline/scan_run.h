@@ -44,6 +44,9 @@ struct ScanOptions {
   /// Re-estimate every scan's pose with all the others after each scan (Perception's
   /// refine_poses; stages/multiview_refine.h). A resumed run must be given the same.
   bool refine_poses = false;
+  /// --no-path-simplify: execute the roadmap's paths as they are (the paper's), not shortened
+  /// (stages/path_simplify.h).
+  bool simplify_paths = true;
 };
 
 /// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.

@@ -98,7 +98,7 @@ class SimDriver {
     }
     try {
       if (name == "hello") return hello();
-      if (name == "move") return move(request["path_deg"]);
+      if (name == "move") return move(request["path_deg"], request.value("times_s", json::array()));
       if (name == "scan") return scan(request["index"].get<int>());
     } catch (const std::exception& e) {
       return error_response(name + ": " + e.what());
@@ -112,19 +112,24 @@ class SimDriver {
     said_hello_ = true;
     return {{"ok", true},
             {"protocol", kExecutorProtocolVersion},
-            {"joint_deg", joints_to_json(executor_.reported_configuration())}};
+            {"joint_deg", joints_to_json(executor_.reported_configuration())},
+            {"timed_moves", true}};
   }
 
-  json move(const json& path_deg) {
-    std::vector<JointVector> path_rad(path_deg.size());
+  json move(const json& path_deg, const json& times_s) {
+    JointTrajectory trajectory;
+    trajectory.waypoints_rad.resize(path_deg.size());
     for (std::size_t i = 0; i < path_deg.size(); ++i) {
-      for (std::size_t j = 0; j < 6; ++j) path_rad[i][j] = deg_to_rad(path_deg[i][j].get<double>());
+      for (std::size_t j = 0; j < 6; ++j)
+        trajectory.waypoints_rad[i][j] = deg_to_rad(path_deg[i][j].get<double>());
     }
-    const MotionResult result = executor_.move(path_rad);
+    for (const json& t : times_s) trajectory.times_s.push_back(t.get<double>());
+    const MotionResult result = executor_.move(trajectory);
     return {{"ok", true},
             {"reached", static_cast<bool>(result)},
             {"joint_deg", joints_to_json(result.reported_rad)},
             {"path_length_rad", result.path_length_rad},
+            {"duration_s", result.duration_s},
             {"message", result.message}};
   }
 
@@ -139,7 +144,8 @@ class SimDriver {
             {"png", png.string()},
             {"range_scale_m", range_scale_m},
             {"joint_deg", joints_to_json(scan.joint_rad)},
-            {"scanner_pose", pose_to_json_quat_wxyz(scan.X_WS)}};
+            {"scanner_pose", pose_to_json_quat_wxyz(scan.X_WS)},
+            {"duration_s", scan.duration_s}};
   }
 
   SimExecutor executor_;

@@ -141,6 +141,8 @@ json scan_to_json(const DatasetScan& scan) {
   if (!scan.origin.kind.empty()) entry["kind"] = scan.origin.kind;
   if (scan.origin.view_flat_index) entry["view_flat_index"] = *scan.origin.view_flat_index;
   if (scan.origin.path_length_rad) entry["path_length_rad"] = *scan.origin.path_length_rad;
+  if (scan.origin.motion_s) entry["motion_s"] = *scan.origin.motion_s;
+  if (scan.origin.scan_s) entry["scan_s"] = *scan.origin.scan_s;
   return entry;
 }
 
@@ -264,6 +266,10 @@ Dataset dataset_from_json(const json& doc, const std::filesystem::path& dir, con
     }
     if (s.contains("path_length_rad"))
       scan.origin.path_length_rad = finite_number_from_json(s["path_length_rad"], file, p + "/path_length_rad");
+    if (s.contains("motion_s"))
+      scan.origin.motion_s = finite_number_from_json(s["motion_s"], file, p + "/motion_s");
+    if (s.contains("scan_s"))
+      scan.origin.scan_s = finite_number_from_json(s["scan_s"], file, p + "/scan_s");
     d.scans.push_back(std::move(scan));
   }
   return d;

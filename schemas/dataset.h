@@ -39,6 +39,8 @@ struct ScanOrigin {
   std::string kind;                              ///< "initial", "modeling", "exploration"; "" unknown
   std::optional<std::uint64_t> view_flat_index;  ///< modeling scans: the planned viewpoint (ViewSpace flat index)
   std::optional<double> path_length_rad;         ///< joint-space length of the path to the scan, radians
+  std::optional<double> motion_s;                ///< how long the motion to the scan took, seconds
+  std::optional<double> scan_s;                  ///< how long the scan took, seconds
 };
 
 /// One entry of dataset.json "scans".

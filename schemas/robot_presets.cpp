@@ -27,6 +27,12 @@
 // at shoulder_offset - elbow_offset = 0.137 m; 0.085 m still encloses a ~0.045 m tube there.
 // (UR5e: 0.131 m against d4 = 0.133 m, no such correction needed.)
 //
+// Joint speed limits: the e-Series datasheets: UR5e 180 deg/s on every joint; UR10e 120 deg/s
+// on the base and shoulder, 180 deg/s on the others. Joint accelerations: the datasheets give
+// none (the arm is limited by its joint torques); we take Universal Robots' own MoveIt
+// configuration's 5 rad/s^2 on every joint (ur_moveit_config, config/joint_limits.yaml, which
+// calls it conservative, chosen for time parameterisation).
+//
 // Home: q = (0, -80, -120, -25, 90, 0) deg for both arms: the elbow up, the upper arm leaning
 // 10 deg back from vertical (q2 = -90 deg is upright), the forearm reaching forward over the
 // base's +x axis, and the wrist turning the flange's +z (the scanner's axis with the default
@@ -46,6 +52,7 @@ struct PresetNumbers {
   double d1, a2, a3, d4, d5, d6;
   std::array<double, 6> link_radii_m;
   std::array<double, 6> home_deg;
+  std::array<double, 6> speed_deg_s;
 };
 
 RobotConfig make_ur(const char* name, const PresetNumbers& n) {
@@ -61,6 +68,8 @@ RobotConfig make_ur(const char* name, const PresetNumbers& n) {
     robot.home_rad[i] = deg_to_rad(n.home_deg[i]);
   }
   robot.link_radii_m = n.link_radii_m;
+  robot.rate_limits = RobotConfig::default_rate_limits();
+  for (int i = 0; i < 6; ++i) robot.rate_limits.velocity_rad_s[i] = deg_to_rad(n.speed_deg_s[i]);
   return robot;
 }
 
@@ -71,13 +80,15 @@ bool robot_preset(const std::string& name, RobotConfig* out) {
   if (name == "ur5e") {
     *out = make_ur("ur5e", {0.1625, -0.425, -0.3922, 0.1333, 0.0997, 0.0996,
                             {0.075, 0.070, 0.060, 0.050, 0.050, 0.045},
-                            {0.0, -80.0, -120.0, -25.0, 90.0, 0.0}});
+                            {0.0, -80.0, -120.0, -25.0, 90.0, 0.0},
+                            {180.0, 180.0, 180.0, 180.0, 180.0, 180.0}});
     return true;
   }
   if (name == "ur10e") {
     *out = make_ur("ur10e", {0.1807, -0.6127, -0.57155, 0.17415, 0.11985, 0.11655,
                              {0.085, 0.080, 0.085, 0.060, 0.060, 0.050},
-                             {0.0, -80.0, -120.0, -25.0, 90.0, 0.0}});
+                             {0.0, -80.0, -120.0, -25.0, 90.0, 0.0},
+                             {120.0, 120.0, 180.0, 180.0, 180.0, 180.0}});
     return true;
   }
   return false;

@@ -13,6 +13,7 @@ struct Scan {
   RangeImage image;               ///< in the scanner frame S
   Pose X_WS = Pose::Identity();   ///< scanner pose in the world, as the robot reported it
   JointVector joint_rad{};        ///< joint angles as the robot reported them
+  double duration_s = 0.0;        ///< how long taking it took, seconds (the arm stood still)
 };
 
 }  // namespace insitu

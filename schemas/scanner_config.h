@@ -16,6 +16,9 @@ struct ScannerConfig {
   double noise_sigma_m = 0.001;             ///< Gaussian range noise
   double breakdown_angle_rad = deg_to_rad(70.0);  ///< max incidence angle to the surface normal
   Pose X_FS = Pose::Identity();             ///< scanner frame S in the robot flange frame F ("mount")
+  /// How long one range image takes, seconds: the arm stands still meanwhile (scene only; a
+  /// dataset records each scan's own time instead).
+  double scan_time_s = 1.0;
 };
 
 }  // namespace insitu

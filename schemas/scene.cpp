@@ -100,6 +100,17 @@ RobotConfig robot_from_json(const json& j, const std::string& file) {
           ? deg_to_rad(number(j["joint_noise_deg"], file, "/robot/joint_noise_deg"))
           : RobotConfig{}.joint_noise_rad;
 
+  const auto per_joint = [&](const char* key, JointVector* out, double scale) {
+    if (!j.contains(key)) return;
+    for (std::size_t i = 0; i < 6; ++i)
+      (*out)[i] = scale * number(j[key].at(i), file, "/robot/" + std::string(key) + "/" +
+                                                         std::to_string(i));
+  };
+  per_joint("joint_speed_limits_deg_s", &robot.rate_limits.velocity_rad_s, kPi / 180.0);
+  per_joint("joint_acceleration_limits_deg_s2", &robot.rate_limits.acceleration_rad_s2,
+            kPi / 180.0);
+  if (j.contains("speed_scale")) robot.speed_scale = number(j["speed_scale"], file, "/robot/speed_scale");
+
   if (j.contains("home_deg")) {
     for (std::size_t i = 0; i < 6; ++i) {
       robot.home_rad[i] =
@@ -140,6 +151,7 @@ ScannerConfig scanner_from_json(const json& j, const std::string& file) {
         deg_to_rad(number(j["breakdown_angle_deg"], file, "/scanner/breakdown_angle_deg"));
   }
   if (j.contains("mount")) s.X_FS = pose_from_json_rpy_deg(j["mount"], file, "/scanner/mount");
+  if (j.contains("scan_time_s")) s.scan_time_s = number(j["scan_time_s"], file, "/scanner/scan_time_s");
 
   if (!(s.min_range_m < s.max_range_m)) {
     // Point at the key the user wrote (the other one may be a default).

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "kernels/joint_trajectory.h"
 #include "schemas/dataset.h"
 
 namespace insitu {
@@ -15,7 +16,14 @@ void MoveStage::run(BufferStore& buffers) {
     motion.reported_rad = executor_->reported_configuration();
     return;
   }
-  motion = executor_->move(path.waypoints_rad);
+  motion = executor_->move(time_path(path.waypoints_rad, limits_));
+}
+
+JointTrajectory time_path(std::vector<JointVector> waypoints_rad, const JointRateLimits& limits) {
+  JointTrajectory out;
+  out.times_s = waypoint_times_s(waypoints_rad, limits);
+  out.waypoints_rad = std::move(waypoints_rad);
+  return out;
 }
 
 bool within_tolerance(const JointVector& expected_rad, const JointVector& reported_rad,

@@ -29,9 +29,12 @@ bool within_tolerance(const JointVector& expected_rad, const JointVector& report
 /// @system MoveStage
 /// reads:  "path"   (PlannedPath; skipped when it says stop)
 /// writes: "motion" (MotionResult)
+/// Times the path under `limits` (the arm's, at its speed scale: kernels/joint_trajectory.h)
+/// and hands the executor the timed path.
 class MoveStage final : public Stage {
  public:
-  explicit MoveStage(Executor& executor) : executor_(&executor) {}
+  MoveStage(Executor& executor, const JointRateLimits& limits)
+      : executor_(&executor), limits_(limits) {}
   std::string name() const override { return stage_name::kMove; }
   std::vector<std::string> reads() const override { return {"path"}; }
   std::vector<std::string> writes() const override { return {"motion"}; }
@@ -42,6 +45,7 @@ class MoveStage final : public Stage {
 
  private:
   Executor* executor_;
+  JointRateLimits limits_;
 };
 
 /// @system ScanStage

@@ -20,7 +20,7 @@ struct RecordedScans {
 /// @system RecordStage
 /// reads:  "taken"       (Scan: as the executor gave it)
 ///         "scan_origin" (ScanOrigin: why the scan was taken, stored beside it for --resume)
-///         "motion"      (MotionResult: the path length it records)
+///         "motion"      (MotionResult: the path length and duration it records)
 /// writes: "recorded"    (RecordedScans)
 /// The dataset on disk is valid after every run() (DatasetWriter writes atomically). Nothing
 /// else reads what it writes in an iteration, so it runs beside the perception stages.
@@ -33,6 +33,8 @@ class RecordStage final : public Stage {
   void run(BufferStore& buffers) override {
     ScanOrigin origin = buffers.get<ScanOrigin>("scan_origin");
     origin.path_length_rad = buffers.get<MotionResult>("motion").path_length_rad;
+    origin.motion_s = buffers.get<MotionResult>("motion").duration_s;
+    origin.scan_s = buffers.get<Scan>("taken").duration_s;
     writer_->add(buffers.get<Scan>("taken"), origin);
     buffers.get<RecordedScans>("recorded").count = static_cast<int>(writer_->dataset().scans.size());
   }

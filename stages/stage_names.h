@@ -39,6 +39,7 @@ inline constexpr char kSecondTierViewConfigs[] = "second_tier_view_configs";
 inline constexpr char kSecondTierRoadmapUpdate[] = "second_tier_roadmap_update";
 inline constexpr char kSecondTierPathSearch[] = "second_tier_path_search";
 inline constexpr char kNextView[] = "next_view";          ///< the join of the planners' branches
+inline constexpr char kSimplify[] = "simplify";           ///< shortening the chosen path
 inline constexpr char kAttempts[] = "attempts";           ///< the targets' attempts after a view
 inline constexpr char kMesh[] = "mesh";                   ///< the final mesh
 }  // namespace stage_name
@@ -74,6 +75,7 @@ inline constexpr StageInfo kStages[] = {
     {stage_name::kSecondTierRoadmapUpdate, "roadmap update",    true},
     {stage_name::kSecondTierPathSearch,    "path search",       true},
     {stage_name::kNextView,        "path search",               true},
+    {stage_name::kSimplify,        "path search",               true},
     {stage_name::kMesh,            "meshing",                   true},
 };
 inline constexpr std::size_t kNumStages = std::size(kStages);

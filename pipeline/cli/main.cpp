@@ -90,6 +90,9 @@ int main(int argc, char** argv) {
                      "After each scan, re-estimate the poses of all the scans that saw the object "
                      "together (multi-view refinement) and integrate the model again at them; "
                      "give it again with --resume");
+  scan_cmd->add_flag("--no-path-simplify{false}", scan.simplify_paths,
+                     "Execute the roadmap's paths as they are (the paper's), without shortening "
+                     "them within the known-free space first");
   scan_cmd->add_flag("--resume", scan.resume,
                      "Continue the run recorded in OUT/dataset (a killed run): re-process its "
                      "scans, restore the arm and the planner, then plan on; --max-scans counts "

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "kernels/joint_trajectory.h"
 #include "kernels/ur_kinematics.h"
 #include "schemas/error.h"
 
@@ -100,7 +101,9 @@ void SimExecutor::place_at(const JointVector& q_rad, int scans_taken) {
   rng_.seed(scan_seed(seed_, -2 - scans_taken));
 }
 
-MotionResult SimExecutor::move(const std::vector<JointVector>& path_rad) {
+MotionResult SimExecutor::move(const JointTrajectory& trajectory) {
+  const std::vector<JointVector>& path_rad = trajectory.waypoints_rad;
+  const JointRateLimits limits = scene_.robot.scaled_rate_limits();
   MotionResult result;
   for (std::size_t i = 0; i < path_rad.size(); ++i) {
     int bad = -1;
@@ -125,6 +128,7 @@ MotionResult SimExecutor::move(const std::vector<JointVector>& path_rad) {
       const double t = static_cast<double>(s) / steps;
       for (int j = 0; j < 6; ++j) q[j] = from[j] + t * (to[j] - from[j]);
       if (!check(q)) {
+        result.duration_s += segment_time_s(from, true_rad_, limits);
         result.status = MotionResult::Status::kFailed;
         result.message = "protective stop: contact with the scene on segment " +
                          std::to_string(i) + "; the arm stopped before it";
@@ -135,6 +139,7 @@ MotionResult SimExecutor::move(const std::vector<JointVector>& path_rad) {
       result.path_length_rad += joint_distance_rad(q, true_rad_);
       true_rad_ = q;
     }
+    result.duration_s += segment_time_s(from, to, limits);
   }
   come_to_rest();
   result.reported_rad = reported_rad_;
@@ -151,6 +156,7 @@ Scan SimExecutor::scan(int index) {
   scanner_.scan(scanner_pose(true_rad_), scan_seed(seed_, index), &scan.image);
   scan.joint_rad = reported_rad_;
   scan.X_WS = scanner_pose(reported_rad_);
+  scan.duration_s = scene_.scanner.scan_time_s;
   return scan;
 }
 

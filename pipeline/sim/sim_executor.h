@@ -38,6 +38,10 @@ struct SimSafety {
 /// scene, or a rejection when a commanded configuration is outside the joint limits (the arm
 /// does not move). The random stream is seeded from `seed` alone, and scans use
 /// (seed, scan index), so a run is reproducible whatever the thread count.
+///
+/// Time: the arm moves each segment on the rest-to-rest profile of its rate limits at its speed
+/// scale (kernels/joint_trajectory.h), from where it truly is; a protective stop ends the motion
+/// at the stop. A scan takes the scanner's scan_time_s.
 class SimExecutor final : public Executor {
  public:
   /// Starts at the scene's home configuration. @throws InputError (scene file,
@@ -53,7 +57,7 @@ class SimExecutor final : public Executor {
   void place_at(const JointVector& q_rad, int scans_taken);
 
   JointVector reported_configuration() override { return reported_rad_; }
-  MotionResult move(const std::vector<JointVector>& path_rad) override;
+  MotionResult move(const JointTrajectory& trajectory) override;
   Scan scan(int index) override;
 
   const SimSafety& safety() const { return safety_; }

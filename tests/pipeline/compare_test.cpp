@@ -90,6 +90,31 @@ TEST(Compare, ScansToCoverageFromAReport) {
   EXPECT_FALSE(g.scans_to[2]);
   EXPECT_DOUBLE_EQ(g.final_coverage, 0.89);
   EXPECT_THROW(run_figures(nlohmann::json{{"scene", "x"}}), std::runtime_error);
+  EXPECT_FALSE(f.robot_s_to[0]) << "a report without motion_s and scan_s has no robot time";
+}
+
+TEST(Compare, RobotTimeToCoverageSumsTheMotionsAndScansUpToTheScanThatReachedIt) {
+  nlohmann::json report =
+      hand_made_report("mug", "torabi", 1, {0.5, 0.85, 0.92, 0.96}, "complete", 3.0, 100);
+  const double motion_s[] = {0.0, 4.0, 6.5, 3.0}, scan_s[] = {1.0, 1.0, 2.0, 1.0};
+  for (std::size_t i = 0; i < 4; ++i) {
+    report["scans"][i]["motion_s"] = motion_s[i];
+    report["scans"][i]["scan_s"] = scan_s[i];
+  }
+  const RunFigures f = run_figures(report);
+  ASSERT_TRUE(f.robot_s_to[0] && f.robot_s_to[1] && f.robot_s_to[2]);
+  EXPECT_DOUBLE_EQ(*f.robot_s_to[0], 1.0 + 5.0);          // after scan 2
+  EXPECT_DOUBLE_EQ(*f.robot_s_to[1], 1.0 + 5.0 + 8.5);    // after scan 3
+  EXPECT_DOUBLE_EQ(*f.robot_s_to[2], 1.0 + 5.0 + 8.5 + 4.0);
+  // A scan without its times ends the count: what follows is not timed.
+  report["scans"][1].erase("motion_s");
+  const RunFigures g = run_figures(report);
+  EXPECT_FALSE(g.robot_s_to[0]);
+  EXPECT_FALSE(g.robot_s_to[2]);
+  const std::vector<GroupFigures> groups = group_figures({f, g}, {}, {});
+  ASSERT_EQ(groups.size(), 1u);
+  EXPECT_EQ(groups[0].robot_s_to[2].n, 1u);
+  EXPECT_DOUBLE_EQ(groups[0].robot_s_to[2].mean, 18.5);
 }
 
 TEST(Compare, GroupsAverageOverSeedsAndCountWhatWasReached) {

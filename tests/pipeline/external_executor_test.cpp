@@ -177,6 +177,13 @@ std::vector<JointVector> short_path(const JointVector& from_rad) {
   return {from_rad, to};
 }
 
+// `path` timed at the UR5e's limits at the default speed scale (the mug scene's arm).
+JointTrajectory timed(const std::vector<JointVector>& path) {
+  RobotConfig robot;
+  robot_preset("ur5e", &robot);
+  return time_path(path, robot.scaled_rate_limits());
+}
+
 TEST_F(ExternalExecutorTest, SimDriverMatchesTheInProcessSimulator) {
   const fs::path scan_dir = dir_ / "scans";
   {
@@ -196,13 +203,16 @@ TEST_F(ExternalExecutorTest, SimDriverMatchesTheInProcessSimulator) {
     const std::vector<JointVector> path = short_path(external.reported_configuration());
     std::vector<JointVector> path_through_wire;
     for (const JointVector& q : path) path_through_wire.push_back(through_wire(q));
-    const MotionResult moved = external.move(path);
-    const MotionResult reference = in_process.move(path_through_wire);
+    const MotionResult moved = external.move(timed(path));
+    const MotionResult reference = in_process.move(timed(path_through_wire));
     ASSERT_TRUE(reference) << reference.message;
     EXPECT_TRUE(moved) << moved.message;
     expect_same_joints(moved.reported_rad, through_wire(reference.reported_rad));
     EXPECT_EQ(moved.path_length_rad, reference.path_length_rad);
     EXPECT_GT(moved.path_length_rad, 0.0);
+    // The driver's own duration (the simulator's, from where the arm truly is) comes through.
+    EXPECT_EQ(moved.duration_s, reference.duration_s);
+    EXPECT_NEAR(moved.duration_s, timed(path).times_s.back(), 0.01);
     expect_same_joints(external.reported_configuration(), moved.reported_rad);
 
     expect_same_scan(external.scan(1), in_process.scan(1));
@@ -211,8 +221,8 @@ TEST_F(ExternalExecutorTest, SimDriverMatchesTheInProcessSimulator) {
     std::vector<JointVector> outside = {path.back(), path.back()};
     outside[1][2] = deg_to_rad(200.0);  // the elbow's limit is 180 deg
     std::vector<JointVector> outside_through_wire = {through_wire(outside[0]), through_wire(outside[1])};
-    const MotionResult refused = external.move(outside);
-    const MotionResult refused_reference = in_process.move(outside_through_wire);
+    const MotionResult refused = external.move(timed(outside));
+    const MotionResult refused_reference = in_process.move(timed(outside_through_wire));
     EXPECT_FALSE(refused);
     EXPECT_FALSE(refused_reference);
     EXPECT_EQ(refused.message, refused_reference.message);
@@ -281,7 +291,7 @@ TEST_F(ExternalExecutorTest, DriverThatHangsIsStoppedAfterTheTimeout) {
                       shell_quote(sleeper_pid.string()) + "\nwait\n");
   ExternalExecutor external(command, scene_.scanner, quick(0.5));
   const std::string message = executor_error(ExecutorError::Reason::kTimeout, [&] {
-    external.move(short_path(external.reported_configuration()));
+    external.move(timed(short_path(external.reported_configuration())));
   });
   EXPECT_THAT(message, HasSubstr("did not answer 'move' within 0.5 s"));
   EXPECT_THAT(message, HasSubstr("hangs.sh"));
@@ -307,12 +317,51 @@ TEST_F(ExternalExecutorTest, DriverThatHangsIsStoppedAfterTheTimeout) {
   EXPECT_THAT(again, HasSubstr("stopped after an earlier failure"));
 }
 
+// A driver written before timed moves: its hello says nothing of them, it fails any request
+// with a key it does not know (as the protocol's "unknown keys are errors" asks of it), and its
+// move response has no duration_s. It still works, and the motion counts its planned time.
+TEST_F(ExternalExecutorTest, ADriverWithoutTimedMovesNeverSeesTheTimes) {
+  const std::string move_answer =
+      "read request\n"
+      "case \"$request\" in *times_s*) echo '{\"ok\": false, \"error\": \"unknown key times_s\"}';;\n"
+      "*) echo '{\"ok\": true, \"reached\": true, \"joint_deg\": [0, -90, 90, -90, -90, 0], "
+      "\"path_length_rad\": 0.5}';; esac\n";
+  const std::string command = driver("old.sh", std::string(kHelloAnswer) + move_answer + "sleep 30\n");
+  ExternalExecutor external(command, scene_.scanner, quick());
+  EXPECT_FALSE(external.timed_moves());
+  const JointTrajectory trajectory = timed(short_path(external.reported_configuration()));
+  const MotionResult moved = external.move(trajectory);
+  EXPECT_TRUE(moved) << moved.message;
+  ASSERT_EQ(trajectory.times_s.size(), 2u);
+  EXPECT_GT(trajectory.times_s.back(), 0.0);
+  EXPECT_EQ(moved.duration_s, trajectory.times_s.back());
+}
+
+// A driver that says timed_moves gets one time per waypoint, and its duration_s is the motion's.
+TEST_F(ExternalExecutorTest, ADriverWithTimedMovesGetsTheTimesOfTheWaypoints) {
+  const std::string hello =
+      "read request\n"
+      "echo '{\"ok\": true, \"protocol\": 1, \"joint_deg\": [0, -90, 90, -90, -90, 0], "
+      "\"timed_moves\": true}'\n";
+  const std::string move_answer =
+      "read request\n"
+      "case \"$request\" in *'\"times_s\":[0.0,'*) echo '{\"ok\": true, \"reached\": true, "
+      "\"joint_deg\": [0, -90, 90, -90, -90, 0], \"path_length_rad\": 0.5, \"duration_s\": 2.5}';;\n"
+      "*) echo '{\"ok\": false, \"error\": \"no times_s\"}';; esac\n";
+  const std::string command = driver("timed.sh", hello + move_answer + "sleep 30\n");
+  ExternalExecutor external(command, scene_.scanner, quick());
+  EXPECT_TRUE(external.timed_moves());
+  const MotionResult moved = external.move(timed(short_path(external.reported_configuration())));
+  EXPECT_TRUE(moved) << moved.message;
+  EXPECT_EQ(moved.duration_s, 2.5);
+}
+
 TEST_F(ExternalExecutorTest, DriverThatAnswersGarbage) {
   const std::string command =
       driver("garbage.sh", std::string(kHelloAnswer) + "read request\necho 'this is not JSON'\nsleep 30\n");
   ExternalExecutor external(command, scene_.scanner, quick());
   const std::string message = executor_error(ExecutorError::Reason::kMalformed, [&] {
-    external.move(short_path(external.reported_configuration()));
+    external.move(timed(short_path(external.reported_configuration())));
   });
   EXPECT_THAT(message, HasSubstr("malformed response to 'move': line 1, column 2: syntax error"));
   EXPECT_THAT(message, HasSubstr("the line was: \"this is not JSON\""));
@@ -419,7 +468,7 @@ TEST_F(ExternalExecutorTest, DriverFailureIsReportedAndTheDriverStillGetsBye) {
   {
     ExternalExecutor external(command, scene_.scanner, quick());
     const std::string message = executor_error(ExecutorError::Reason::kDriverFailure, [&] {
-      external.move(short_path(external.reported_configuration()));
+      external.move(timed(short_path(external.reported_configuration())));
     });
     EXPECT_THAT(message, ContainsRegex("^external executor '.*fails\\.sh'+ failed 'move': brakes engaged$"));
   }
@@ -435,7 +484,7 @@ TEST_F(ExternalExecutorTest, WritingToADriverThatHasGoneDoesNotRaiseSigpipe) {
   const std::string command = driver("leaves.sh", std::string(kHelloAnswer) + "exit 0\n");
   ExternalExecutor external(command, scene_.scanner, quick());
   std::vector<JointVector> path(5000, external.reported_configuration());
-  const std::string message = executor_error(ExecutorError::Reason::kExited, [&] { external.move(path); });
+  const std::string message = executor_error(ExecutorError::Reason::kExited, [&] { external.move(timed(path)); });
   EXPECT_THAT(message, HasSubstr("exited (status 0) while waiting for the response to 'move'"));
   EXPECT_TRUE(no_children());
 }

@@ -55,7 +55,9 @@ class ProcessTest : public ::testing::Test {
       JointVector q = home;
       q[0] += deg_to_rad(pan_deg);
       q[4] += deg_to_rad(-0.5 * pan_deg);
-      ASSERT_TRUE(executor.move({executor.reported_configuration(), q})) << pan_deg;
+      ASSERT_TRUE(executor.move(time_path({executor.reported_configuration(), q},
+                                          scene_->robot.scaled_rate_limits())))
+          << pan_deg;
       writer.add(executor.scan(index++));
     }
   }

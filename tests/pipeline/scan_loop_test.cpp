@@ -106,6 +106,37 @@ void expect_full_run(const std::string& name, double min_coverage = 0.95,
     for (const auto& [stage, ms] : s["stage_ms"].items()) stages.insert(stage);
   }
   if (second_tier_scans != nullptr) *second_tier_scans = second_tier;
+
+  // Robot time: no scan's motion can be faster than the slowest joint allows for the straight
+  // segment between the two views (the single-joint rest-to-rest time is subadditive, so no
+  // path through more waypoints is faster); each scan takes the scanner's scan_time_s; the
+  // totals are the sums.
+  const JointRateLimits limits = scene.robot.scaled_rate_limits();
+  double motion_total = 0, scan_total = 0;
+  for (std::size_t i = 0; i < json["scans"].size(); ++i) {
+    const auto& s = json["scans"][i];
+    const double motion_s = s["motion_s"].get<double>();
+    EXPECT_EQ(s["scan_s"].get<double>(), scene.scanner.scan_time_s);
+    motion_total += motion_s;
+    scan_total += s["scan_s"].get<double>();
+    if (i == 0) {
+      EXPECT_EQ(motion_s, 0.0);
+      continue;
+    }
+    double fastest_s = 0;
+    for (int j = 0; j < 6; ++j) {
+      // 0.2 degrees off for the reported angles' noise (0.05 degrees sigma, both ends).
+      const double d = std::max(0.0, std::abs(deg_to_rad(s["joint_deg"][j].get<double>() -
+                                                         json["scans"][i - 1]["joint_deg"][j].get<double>())) -
+                                         deg_to_rad(0.2));
+      const double v = limits.velocity_rad_s[j], a = limits.acceleration_rad_s2[j];
+      fastest_s = std::max(fastest_s, d >= v * v / a ? d / v + v / a : 2 * std::sqrt(d / a));
+    }
+    EXPECT_GE(motion_s, fastest_s - 1e-9) << "scan " << i;
+  }
+  EXPECT_NEAR(json["totals"]["motion_s"].get<double>(), motion_total, 1e-6);
+  EXPECT_NEAR(json["totals"]["scan_s"].get<double>(), scan_total, 1e-6);
+  EXPECT_NEAR(json["totals"]["robot_time_s"].get<double>(), motion_total + scan_total, 1e-6);
   for (const char* stage : {"scan", "move", "register", "integrate", "map_update", "targets", "nbv",
                             "view_configs", "roadmap_update", "explore", "path_search", "mesh"})
     EXPECT_TRUE(stages.count(stage)) << "no stage_ms." << stage;
@@ -238,9 +269,43 @@ TEST(ScanLoop, SameScansAtAnyThreadCountAndStageOrder) {
     for (std::size_t k = 0; k < scans[0].size(); ++k) {
       EXPECT_EQ(scans[0][k]["kind"], scans[i][k]["kind"]) << "scan " << k;
       EXPECT_EQ(scans[0][k]["joint_deg"], scans[i][k]["joint_deg"]) << "scan " << k;
+      // The executed (simplified) paths too: their length and their time.
+      EXPECT_EQ(scans[0][k]["path_length_rad"], scans[i][k]["path_length_rad"]) << "scan " << k;
+      EXPECT_EQ(scans[0][k]["motion_s"], scans[i][k]["motion_s"]) << "scan " << k;
     }
     EXPECT_TRUE(models[0] == models[i]) << "model.ply differs from the 1-thread run's";
   }
+}
+
+// Path simplification changes the paths and nothing else: with and without it (the paper's
+// paths, --no-path-simplify) the same views are scanned and the same model is built, and the
+// simplified paths are shorter and take less robot time, with no contact.
+TEST(ScanLoop, SimplifiedPathsAreShorterAndChangeNoScan) {
+  std::string models[2];
+  nlohmann::json reports[2];
+  for (int i = 0; i < 2; ++i) {
+    const fs::path out = fresh_dir("simplify" + std::to_string(i));
+    ScanOptions options;
+    options.scene_file = scene_file("mug");
+    options.out_dir = out;
+    options.max_scans = 12;
+    options.quiet = true;
+    options.simplify_paths = i == 0;
+    const RunReport report = run_scan(options);
+    EXPECT_EQ(report.safety.collisions, 0);
+    std::ifstream in(out / "model.ply", std::ios::binary);
+    models[i].assign(std::istreambuf_iterator<char>(in), {});
+    reports[i] = read_json(out / "report.json");
+  }
+  const nlohmann::json& simplified = reports[0]["scans"];
+  const nlohmann::json& paper = reports[1]["scans"];
+  ASSERT_EQ(simplified.size(), paper.size());
+  for (std::size_t k = 0; k < paper.size(); ++k)
+    EXPECT_EQ(simplified[k]["joint_deg"], paper[k]["joint_deg"]) << "scan " << k;
+  EXPECT_TRUE(models[0] == models[1]) << "model.ply differs";
+  EXPECT_LT(reports[0]["totals"]["path_length_rad"].get<double>(),
+            0.9 * reports[1]["totals"]["path_length_rad"].get<double>());
+  EXPECT_LT(reports[0]["totals"]["motion_s"].get<double>(), reports[1]["totals"]["motion_s"].get<double>());
 }
 
 TEST(ScanLoop, ExternalExecutorDrivesTheLoop) {

@@ -508,8 +508,8 @@ TEST(Dataset, ScanOriginRoundTripsAndIsOptional) {
   const fs::path dir = tmp.path() / "ds";
   {
     DatasetWriter writer(dir, f.scanner, f.workspace, f.object_bbox);
-    writer.add(f.scans[0], ScanOrigin{"initial", std::nullopt, 0.0});
-    writer.add(f.scans[1], ScanOrigin{"modeling", std::uint64_t{4194303}, 1.25});
+    writer.add(f.scans[0], ScanOrigin{"initial", std::nullopt, 0.0, 0.0, 1.0});
+    writer.add(f.scans[1], ScanOrigin{"modeling", std::uint64_t{4194303}, 1.25, 3.5, 25.0});
     writer.add(f.scans[2]);  // no provenance: the fields are left out of the file
   }
   const json doc = json::parse(read_text(dir / "dataset.json"));
@@ -525,8 +525,15 @@ TEST(Dataset, ScanOriginRoundTripsAndIsOptional) {
   EXPECT_EQ(d.scans[1].origin.kind, "modeling");
   EXPECT_EQ(d.scans[1].origin.view_flat_index, std::uint64_t{4194303});
   EXPECT_EQ(d.scans[1].origin.path_length_rad, 1.25);
+  EXPECT_EQ(d.scans[0].origin.motion_s, 0.0);
+  EXPECT_EQ(d.scans[0].origin.scan_s, 1.0);
+  EXPECT_EQ(d.scans[1].origin.motion_s, 3.5);
+  EXPECT_EQ(d.scans[1].origin.scan_s, 25.0);
   EXPECT_EQ(d.scans[2].origin.kind, "");
   EXPECT_FALSE(d.scans[2].origin.path_length_rad.has_value());
+  EXPECT_FALSE(d.scans[2].origin.motion_s.has_value());
+  EXPECT_FALSE(d.scans[2].origin.scan_s.has_value());
+  EXPECT_FALSE(doc["scans"][2].contains("motion_s"));
 }
 
 TEST(Dataset, WriterContinuesARecordedDataset) {
@@ -535,13 +542,13 @@ TEST(Dataset, WriterContinuesARecordedDataset) {
   const fs::path dir = tmp.path() / "ds";
   {
     DatasetWriter writer(dir, f.scanner, f.workspace, f.object_bbox);
-    writer.add(f.scans[0], ScanOrigin{"initial", std::nullopt, 0.0});
+    writer.add(f.scans[0], ScanOrigin{"initial", std::nullopt, 0.0, {}, {}});
   }
   // A kill between a PNG and its dataset.json leaves an unlisted PNG: it is overwritten.
   write_bytes(dir / "scans" / "0001.png", {1, 2, 3});
   DatasetWriter more(read_dataset(dir));
   EXPECT_EQ(read_dataset(dir).scans.size(), 1u);  // nothing written until the next add
-  more.add(f.scans[1], ScanOrigin{"exploration", std::nullopt, 2.0});
+  more.add(f.scans[1], ScanOrigin{"exploration", std::nullopt, 2.0, {}, {}});
   more.add(f.scans[2]);
   const Dataset d = read_dataset(dir);
   ASSERT_EQ(d.scans.size(), 3u);

@@ -230,6 +230,43 @@ TEST_F(SceneTest, PresetHomeIsUsedWithoutHomeDeg) {
   for (int i = 0; i < 6; ++i) EXPECT_EQ(s.robot.home_rad[i], preset.home_rad[i]) << i;
 }
 
+// The UR10e datasheet's speeds come with the preset; a scene may give its own limits, speed
+// scale and scan time.
+TEST_F(SceneTest, RateLimitsSpeedScaleAndScanTime) {
+  json doc = full_scene();
+  const Scene preset = parse(doc);
+  const double deg = M_PI / 180;
+  EXPECT_NEAR(preset.robot.rate_limits.velocity_rad_s[0], 120 * deg, 1e-12);
+  EXPECT_NEAR(preset.robot.rate_limits.velocity_rad_s[1], 120 * deg, 1e-12);
+  for (int j = 2; j < 6; ++j) EXPECT_NEAR(preset.robot.rate_limits.velocity_rad_s[j], 180 * deg, 1e-12);
+  for (int j = 0; j < 6; ++j) EXPECT_EQ(preset.robot.rate_limits.acceleration_rad_s2[j], 5.0);
+  EXPECT_EQ(preset.robot.speed_scale, 0.5);
+  EXPECT_EQ(preset.scanner.scan_time_s, 1.0);
+
+  doc["robot"]["joint_speed_limits_deg_s"] = {10, 20, 30, 40, 50, 60};
+  doc["robot"]["joint_acceleration_limits_deg_s2"] = {90, 90, 90, 90, 90, 180};
+  doc["robot"]["speed_scale"] = 1.0;
+  doc["scanner"]["scan_time_s"] = 25;
+  const Scene s = parse(doc);
+  for (int j = 0; j < 6; ++j) EXPECT_NEAR(s.robot.rate_limits.velocity_rad_s[j], 10 * (j + 1) * deg, 1e-12);
+  EXPECT_NEAR(s.robot.rate_limits.acceleration_rad_s2[5], M_PI, 1e-12);
+  EXPECT_EQ(s.robot.speed_scale, 1.0);
+  EXPECT_EQ(s.scanner.scan_time_s, 25.0);
+
+  json zero = full_scene();
+  zero["robot"]["speed_scale"] = 0;
+  EXPECT_SCENE_ERROR(error_of(zero), "/robot/speed_scale", "must be greater than 0");
+  json fast = full_scene();
+  fast["robot"]["speed_scale"] = 1.5;
+  EXPECT_SCENE_ERROR(error_of(fast), "/robot/speed_scale", "must be at most 1");
+  json stuck = full_scene();
+  stuck["robot"]["joint_speed_limits_deg_s"] = {10, 20, 0, 40, 50, 60};
+  EXPECT_SCENE_ERROR(error_of(stuck), "/robot/joint_speed_limits_deg_s/2", "must be greater than 0");
+  json negative = full_scene();
+  negative["scanner"]["scan_time_s"] = -1;
+  EXPECT_SCENE_ERROR(error_of(negative), "/scanner/scan_time_s", "must be at least 0");
+}
+
 TEST_F(SceneTest, ObjectsMayBeEmptyAndScannerAndObstaclesOmitted) {
   json doc = full_scene();
   doc["objects"] = json::array();
@@ -304,6 +341,8 @@ TEST(SceneDefaults, StructDefaultsEqualTheSchemaDefaults) {
   EXPECT_EQ(default_of("breakdown_angle_deg").get<double>(), 70.0);
   EXPECT_NEAR(d.breakdown_angle_rad,
               scanner.at("breakdown_angle_deg").at("default").get<double>() * M_PI / 180, kTol);
+  EXPECT_EQ(default_of("scan_time_s").get<double>(), 1.0);
+  EXPECT_EQ(d.scan_time_s, scanner.at("scan_time_s").at("default").get<double>());
   // mount: a POSE whose default is {} with zero xyz and rpy_deg, i.e. the identity.
   checked.insert("mount");
   EXPECT_EQ(scanner.at("mount").at("$ref"), "#/$defs/pose");
@@ -323,6 +362,8 @@ TEST(SceneDefaults, StructDefaultsEqualTheSchemaDefaults) {
   EXPECT_NEAR(RobotConfig{}.joint_noise_rad,
               robot.at("joint_noise_deg").at("default").get<double>() * M_PI / 180, kTol);
   EXPECT_TRUE(RobotConfig{}.X_WB.isApprox(Pose::Identity()));
+  EXPECT_EQ(robot.at("speed_scale").at("default").get<double>(), 0.5);
+  EXPECT_EQ(RobotConfig{}.speed_scale, robot.at("speed_scale").at("default").get<double>());
 
   const json& mesh = schema.at("$defs").at("shape").at("properties").at("mesh").at("properties");
   EXPECT_EQ(Shape{}.mesh_scale, mesh.at("scale").at("default").get<double>());
