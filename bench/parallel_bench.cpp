@@ -183,7 +183,7 @@ void BM_scheduler_diamond_overhead(benchmark::State& state) {
       d("d", {"y", "z"}, {});
   const insitu::StageGraph graph({&a, &b, &c, &d});
   insitu::BufferStore store;
-  for (const char* name : {"x", "y", "z"}) store.emplace<int>(name, 0);
+  for (const char* name : {"x", "y", "z"}) store.emplace(insitu::BufferKey<int>{name}, 0);
   insitu::Scheduler scheduler(insitu::Parallelism{static_cast<int>(state.range(0))});
   for (auto _ : state) benchmark::DoNotOptimize(scheduler.run(graph, store));
 }

@@ -31,32 +31,34 @@ Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& work
       register_(perception_register_config(pose_sigma)),
       map_update_(scanner, robot ? *robot : RobotConfig{},
                   MapUpdateConfig{.filter_robot_body = robot != nullptr}, parallelism,
-                  refine_poses ? "refined" : "registration"),
+                  refine_poses ? buffer::kRefined : buffer::kRegistration),
       integrate_(scanner, object_bbox, IntegrateConfig{}, parallelism,
-                 refine_poses ? IntegrateStageBuffers{.registration = "refined", .scan_poses = "scan_poses"}
+                 refine_poses ? IntegrateStageBuffers{.registration = buffer::kRefined,
+                                                      .scan_poses = buffer::kScanPoses}
                               : IntegrateStageBuffers{}),
       refine_(scanner, MultiViewConfig{}, object_bbox, pose_sigma, parallelism),
       targets_(scanner, object_bbox, TargetConfig{}, parallelism,
-               TargetStageBuffers{.registration = refine_poses ? "refined" : "registration"}),
+               TargetStageBuffers{.registration = refine_poses ? buffer::kRefined
+                                                               : buffer::kRegistration}),
       mesh_(MeshConfig{}, MeshStageBuffers{}, parallelism),
       buffers_(buffers ? buffers : &own_buffers_) {
-  buffers_->emplace<Scan>("scan");
-  buffers_->emplace<PointSet>("scan_points");
-  PointSet& model = buffers_->emplace<PointSet>("model");
+  buffers_->emplace(buffer::kScan);
+  buffers_->emplace(buffer::kScanPoints);
+  PointSet& model = buffers_->emplace(buffer::kModel);
   model.enable_normals();
   model.enable_counts();
-  buffers_->emplace<ScanRegistration>("registration");
-  buffers_->emplace<ScanRegistration>("refined");
-  buffers_->emplace<ScanPoses>("scan_poses");
-  buffers_->emplace<PointSet>("registered_points");
-  buffers_->emplace<VoxelGrid>("map", workspace.box, workspace.resolution_m);
-  buffers_->emplace<TargetSet>("targets");
-  buffers_->emplace<MeshResult>("mesh");
+  buffers_->emplace(buffer::kRegistration);
+  buffers_->emplace(buffer::kRefined);
+  buffers_->emplace(buffer::kScanPoses);
+  buffers_->emplace(buffer::kRegisteredPoints);
+  buffers_->emplace(buffer::kMap, workspace.box, workspace.resolution_m);
+  buffers_->emplace(buffer::kTargets);
+  buffers_->emplace(buffer::kMesh);
   const std::vector<std::string> carried = carried_buffers();
   graph_ = std::make_unique<StageGraph>(stages(),
                                         std::set<std::string>(carried.begin(), carried.end()));
-  mesh_graph_ = std::make_unique<StageGraph>(std::vector<Stage*>{&mesh_},
-                                             std::set<std::string>{"model"});
+  mesh_graph_ = std::make_unique<StageGraph>(
+      std::vector<Stage*>{&mesh_}, std::set<std::string>{std::string(buffer::kModel.name)});
 }
 
 std::vector<Stage*> Perception::stages() {
@@ -71,7 +73,7 @@ std::vector<Stage*> Perception::stages() {
 
 PerceptionStep Perception::add(const Scan& scan) {
   if (!scheduler_) scheduler_ = std::make_unique<Scheduler>(parallelism_);
-  buffers_->get<Scan>("scan") = scan;
+  buffers_->get(buffer::kScan) = scan;
   PerceptionStep step;
   step.run = scheduler_->run(*graph_, *buffers_);
   step.registration = registration();
@@ -98,7 +100,7 @@ std::size_t Perception::assume_body_free(const RobotConfig& robot, const Pose& X
   std::size_t changed = 0;
   for (const JointVector& q : q_rad) {
     arm_capsules(robot, X_FS, q, capsules.data());
-    changed += free_body_region(&buffers_->get<VoxelGrid>("map"), capsules.data(), margin_m);
+    changed += free_body_region(&buffers_->get(buffer::kMap), capsules.data(), margin_m);
   }
   return changed;
 }
@@ -107,7 +109,7 @@ std::size_t Perception::assume_free(
     const std::vector<std::array<Capsule, kNumArmCapsules>>& bodies, double margin_m) {
   std::size_t changed = 0;
   for (const auto& body : bodies)
-    changed += free_body_region(&buffers_->get<VoxelGrid>("map"), body.data(), margin_m);
+    changed += free_body_region(&buffers_->get(buffer::kMap), body.data(), margin_m);
   return changed;
 }
 

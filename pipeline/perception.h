@@ -24,6 +24,7 @@
 #include "schemas/scene.h"
 #include "schemas/target_set.h"
 #include "schemas/voxel_grid.h"
+#include "stages/buffer_keys.h"
 #include "stages/ingest.h"
 #include "stages/integrate.h"
 #include "stages/map_update.h"
@@ -68,7 +69,9 @@ class Perception {
   std::vector<Stage*> stages();
   /// What they read from before a scan (graph inputs): the scan, and the model and targets
   /// carried from scan to scan.
-  static std::vector<std::string> carried_buffers() { return {"scan", "model", "targets"}; }
+  static std::vector<std::string> carried_buffers() {
+    return buffer_names(buffer::kScan, buffer::kModel, buffer::kTargets);
+  }
 
   /// Registers `scan` to the model, then updates the map, the model and the targets: one run of
   /// stages() on this perception's own scheduler.
@@ -90,20 +93,20 @@ class Perception {
   /// The "mesh" stage (reads model, writes mesh), for a larger graph's store.
   Stage& mesh_stage() { return mesh_; }
 
-  const PointSet& model() const { return buffers_->get<PointSet>("model"); }
-  const VoxelGrid& map() const { return buffers_->get<VoxelGrid>("map"); }
-  const TargetSet& targets() const { return buffers_->get<TargetSet>("targets"); }
-  const MeshResult& mesh_result() const { return buffers_->get<MeshResult>("mesh"); }
+  const PointSet& model() const { return buffers_->get(buffer::kModel); }
+  const VoxelGrid& map() const { return buffers_->get(buffer::kMap); }
+  const TargetSet& targets() const { return buffers_->get(buffer::kTargets); }
+  const MeshResult& mesh_result() const { return buffers_->get(buffer::kMesh); }
   /// The last scan's registration result.
   const RegisterResult& registration() const {
-    return buffers_->get<ScanRegistration>("registration").result;
+    return buffers_->get(buffer::kRegistration).result;
   }
   /// Sets each record's model_X_WS to the pose its scan's points now have in the model (the
   /// multi-view refinement moves earlier scans; without it nothing changes).
   void update_model_poses(std::vector<ScanRecord>* records) const;
   /// The scanner pose registration settled on for the last scan.
   const Pose& registered_X_WS() const {
-    return buffers_->get<ScanRegistration>(refine_poses_ ? "refined" : "registration").X_WS;
+    return buffers_->get(refine_poses_ ? buffer::kRefined : buffer::kRegistration).X_WS;
   }
   /// The multi-view refinement's views: the scans that saw the object, with their poses as
   /// refined after the last scan. Empty unless refine_poses.

@@ -1,6 +1,7 @@
 #include "pipeline/planning.h"
 
 #include "schemas/dataset.h"
+#include "stages/buffer_keys.h"
 
 namespace insitu {
 namespace {
@@ -19,10 +20,10 @@ ViewConfigStageConfig fallback_view_configs(const PlanningConfig& config) {
   return out;
 }
 
-bool planned(const BufferStore& buffers) { return !buffers.get<IterationInput>("iteration").initial; }
+bool planned(const BufferStore& buffers) { return !buffers.get(buffer::kIteration).initial; }
 
 bool second_tier_active(const BufferStore& buffers) {
-  return buffers.get<SecondTier>("second_tier").active;
+  return buffers.get(buffer::kSecondTier).active;
 }
 
 }  // namespace
@@ -35,11 +36,12 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
                                               .nbv = config.nbv,
                                               .parallelism = parallelism,
                                               .seed = config.seed}),
-           "active_targets"),
-      planned_nbv_(stage_name::kNbv, nbv_, {"iteration"}, planned),
+           buffer::kActiveTargets),
+      planned_nbv_(stage_name::kNbv, nbv_, buffer_names(buffer::kIteration), planned),
       view_configs_(scene.robot, scene.scanner.X_FS, config_.view_configs, parallelism),
       roadmap_(scene.robot, scene.scanner.X_FS, config_.roadmap, parallelism),
-      planned_roadmap_(stage_name::kRoadmapUpdate, roadmap_.prm_stage(), {"iteration"}, planned),
+      planned_roadmap_(stage_name::kRoadmapUpdate, roadmap_.prm_stage(),
+                       buffer_names(buffer::kIteration), planned),
       path_search_(config.path_search),
       explore_(scene.robot, scene.scanner, config_.explore, parallelism),
       second_tier_(nbv_, SecondTierConfig{.min_fraction = config.fallback_min_fraction,
@@ -47,26 +49,27 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
                                           .max_candidates = config.fallback_max_candidates}),
       fallback_view_configs_(scene.robot, scene.scanner.X_FS, fallback_view_configs(config_),
                              parallelism),
-      second_view_configs_(stage_name::kSecondTierViewConfigs, fallback_view_configs_, {"second_tier"},
-                           second_tier_active),
-      second_roadmap_(stage_name::kSecondTierRoadmapUpdate, roadmap_, {"second_tier"}, second_tier_active),
-      second_path_search_(stage_name::kSecondTierPathSearch, path_search_, {"second_tier"},
-                          second_tier_active) {}
+      second_view_configs_(stage_name::kSecondTierViewConfigs, fallback_view_configs_,
+                           buffer_names(buffer::kSecondTier), second_tier_active),
+      second_roadmap_(stage_name::kSecondTierRoadmapUpdate, roadmap_,
+                      buffer_names(buffer::kSecondTier), second_tier_active),
+      second_path_search_(stage_name::kSecondTierPathSearch, path_search_,
+                          buffer_names(buffer::kSecondTier), second_tier_active) {}
 
 void Planning::emplace_buffers(BufferStore& buffers) const {
-  buffers.emplace<TargetSet>("active_targets");
-  buffers.emplace<VisitedViews>("visited_views");
-  buffers.emplace<RobotState>("robot_state");
-  buffers.emplace<IterationInput>("iteration");
-  buffers.emplace<ViewCandidates>("views");
-  buffers.emplace<ViewConfigSet>("view_configs");
-  buffers.emplace<Roadmap>("roadmap");
-  buffers.emplace<Plan>("plan");
-  buffers.emplace<Plan>("exploration");
-  buffers.emplace<SecondTier>("second_tier");
-  buffers.emplace<PlannedPath>("path");
-  buffers.emplace<ScanOrigin>("scan_origin");
-  buffers.emplace<NextView>("next_view");
+  buffers.emplace(buffer::kActiveTargets);
+  buffers.emplace(buffer::kVisitedViews);
+  buffers.emplace(buffer::kRobotState);
+  buffers.emplace(buffer::kIteration);
+  buffers.emplace(buffer::kViews);
+  buffers.emplace(buffer::kViewConfigs);
+  buffers.emplace(buffer::kRoadmap);
+  buffers.emplace(buffer::kPlan);
+  buffers.emplace(buffer::kExploration);
+  buffers.emplace(buffer::kSecondTier);
+  buffers.emplace(buffer::kPath);
+  buffers.emplace(buffer::kScanOrigin);
+  buffers.emplace(buffer::kNextView);
 }
 
 std::vector<Stage*> Planning::stages() {
@@ -77,7 +80,8 @@ std::vector<Stage*> Planning::stages() {
 }
 
 std::vector<std::string> Planning::carried_buffers() {
-  return {"iteration", "robot_state", "active_targets", "visited_views", "map", "targets"};
+  return buffer_names(buffer::kIteration, buffer::kRobotState, buffer::kActiveTargets,
+                      buffer::kVisitedViews, buffer::kMap, buffer::kTargets);
 }
 
 }  // namespace insitu

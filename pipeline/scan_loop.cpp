@@ -31,9 +31,9 @@ ScanLoop::ScanLoop(const Scene& scene, Executor& executor, DatasetWriter& datase
                                               .view_space_size = planning_.view_space().size()}),
       scheduler_(config.serial_stages ? Parallelism{1} : parallelism) {
   planning_.emplace_buffers(buffers_);
-  buffers_.emplace<MotionResult>("motion");
-  buffers_.emplace<Scan>("taken");
-  buffers_.emplace<RecordedScans>("recorded");
+  buffers_.emplace(buffer::kMotion);
+  buffers_.emplace(buffer::kTaken);
+  buffers_.emplace(buffer::kRecorded);
 
   std::vector<Stage*> stages = planning_.stages();
   stages.insert(stages.end(), {&move_, &scan_, &record_});
@@ -47,21 +47,22 @@ ScanLoop::ScanLoop(const Scene& scene, Executor& executor, DatasetWriter& datase
   replayed.push_back(&attempts_);
   replay_ = std::make_unique<StageGraph>(
       std::move(replayed),
-      inputs({Perception::carried_buffers(), {"taken", "scan_origin", "visited_views"}}));
+      inputs({Perception::carried_buffers(),
+              buffer_names(buffer::kTaken, buffer::kScanOrigin, buffer::kVisitedViews)}));
   mesh_ = std::make_unique<StageGraph>(std::vector<Stage*>{&perception_.mesh_stage()},
-                                       std::set<std::string>{"model"});
+                                       std::set<std::string>{std::string(buffer::kModel.name)});
 }
 
 RunResult ScanLoop::iterate(bool initial, const RobotState& robot) {
-  buffers_.get<IterationInput>("iteration").initial = initial;
-  buffers_.get<RobotState>("robot_state") = robot;
+  buffers_.get(buffer::kIteration).initial = initial;
+  buffers_.get(buffer::kRobotState) = robot;
   return scheduler_.run(*iteration_, buffers_);
 }
 
 RunResult ScanLoop::replay(const Scan& scan, const ScanOrigin& origin) {
-  buffers_.get<Scan>("scan") = scan;
-  buffers_.get<Scan>("taken") = scan;
-  buffers_.get<ScanOrigin>("scan_origin") = origin;
+  buffers_.get(buffer::kScan) = scan;
+  buffers_.get(buffer::kTaken) = scan;
+  buffers_.get(buffer::kScanOrigin) = origin;
   return scheduler_.run(*replay_, buffers_);
 }
 

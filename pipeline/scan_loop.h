@@ -36,6 +36,7 @@
 #include "schemas/pose_sigma.h"
 #include "schemas/scene.h"
 #include "stages/attempts.h"
+#include "stages/buffer_keys.h"
 #include "stages/executor.h"
 #include "stages/executor_stages.h"
 #include "stages/record_stage.h"
@@ -79,13 +80,13 @@ class ScanLoop {
   const Perception& perception() const { return perception_; }
   const Planning& planning() const { return planning_; }
   /// The last iteration's choice, motion and scan (as the executor gave it).
-  const NextView& next_view() const { return buffers_.get<NextView>("next_view"); }
-  const MotionResult& motion() const { return buffers_.get<MotionResult>("motion"); }
-  const Scan& taken() const { return buffers_.get<Scan>("taken"); }
-  const ViewCandidates& views() const { return buffers_.get<ViewCandidates>("views"); }
-  const Roadmap& roadmap() const { return buffers_.get<Roadmap>("roadmap"); }
+  const NextView& next_view() const { return buffers_.get(buffer::kNextView); }
+  const MotionResult& motion() const { return buffers_.get(buffer::kMotion); }
+  const Scan& taken() const { return buffers_.get(buffer::kTaken); }
+  const ViewCandidates& views() const { return buffers_.get(buffer::kViews); }
+  const Roadmap& roadmap() const { return buffers_.get(buffer::kRoadmap); }
   /// The targets still worth planning for (fewer than max_attempts attempts).
-  std::size_t active_targets() const { return buffers_.get<TargetSet>("active_targets").size(); }
+  std::size_t active_targets() const { return buffers_.get(buffer::kActiveTargets).size(); }
 
  private:
   BufferStore buffers_;  // first: the stages' owners below emplace into it

@@ -41,18 +41,18 @@ TargetSet active_targets(const TargetSet& all, int max_attempts) {
 }
 
 void AttemptsStage::run(BufferStore& buffers) {
-  const Scan& scan = buffers.get<Scan>("taken");
-  const ScanOrigin& origin = buffers.get<ScanOrigin>("scan_origin");
-  TargetSet& targets = buffers.get<TargetSet>("targets");
+  const Scan& scan = buffers.get(buffer::kTaken);
+  const ScanOrigin& origin = buffers.get(buffer::kScanOrigin);
+  TargetSet& targets = buffers.get(buffer::kTargets);
   if (origin.kind == "modeling") {
     count_attempts(scanner_, scan.X_WS, scan.index, &targets);
     if (origin.view_flat_index && *origin.view_flat_index < config_.view_space_size) {
-      auto& visited = buffers.get<VisitedViews>("visited_views").flat_indices;
+      auto& visited = buffers.get(buffer::kVisitedViews).flat_indices;
       const auto flat = static_cast<std::size_t>(*origin.view_flat_index);
       visited.insert(std::upper_bound(visited.begin(), visited.end(), flat), flat);
     }
   }
-  buffers.get<TargetSet>("active_targets") = active_targets(targets, config_.max_attempts);
+  buffers.get(buffer::kActiveTargets) = active_targets(targets, config_.max_attempts);
 }
 
 }  // namespace insitu

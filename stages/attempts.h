@@ -20,6 +20,7 @@
 #include "schemas/pose.h"
 #include "schemas/scanner_config.h"
 #include "schemas/target_set.h"
+#include "stages/buffer_keys.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
 
@@ -52,10 +53,11 @@ class AttemptsStage final : public Stage {
 
   std::string name() const override { return stage_name::kAttempts; }
   std::vector<std::string> reads() const override {
-    return {"taken", "scan_origin", "targets", "visited_views"};
+    return buffer_names(buffer::kTaken, buffer::kScanOrigin, buffer::kTargets,
+                        buffer::kVisitedViews);
   }
   std::vector<std::string> writes() const override {
-    return {"targets", "visited_views", "active_targets"};
+    return buffer_names(buffer::kTargets, buffer::kVisitedViews, buffer::kActiveTargets);
   }
   void run(BufferStore& buffers) override;
 

@@ -8,8 +8,8 @@
 namespace insitu {
 
 void MoveStage::run(BufferStore& buffers) {
-  const PlannedPath& path = buffers.get<PlannedPath>("path");
-  MotionResult& motion = buffers.get<MotionResult>("motion");
+  const PlannedPath& path = buffers.get(buffer::kPath);
+  MotionResult& motion = buffers.get(buffer::kMotion);
   if (path.waypoints_rad.empty()) {
     motion = MotionResult{};
     motion.reported_rad = executor_->reported_configuration();
@@ -26,20 +26,20 @@ bool within_tolerance(const JointVector& expected_rad, const JointVector& report
 }
 
 bool ScanStage::should_run(const BufferStore& buffers) const {
-  const MotionResult& motion = buffers.get<MotionResult>("motion");
-  const PlannedPath& path = buffers.get<PlannedPath>("path");
+  const MotionResult& motion = buffers.get(buffer::kMotion);
+  const PlannedPath& path = buffers.get(buffer::kPath);
   return motion && (path.waypoints_rad.empty() ||
                     within_tolerance(path.waypoints_rad.back(), motion.reported_rad, tolerance_rad_));
 }
 
 void ScanStage::run(BufferStore& buffers) {
-  const MotionResult& motion = buffers.get<MotionResult>("motion");
+  const MotionResult& motion = buffers.get(buffer::kMotion);
   // Planning from a pose the arm did not reach would corrupt the map: the loop must handle a
   // failed motion before it asks for a scan.
   if (!motion) throw std::runtime_error("no scan after a failed motion: " + motion.message);
-  Scan& taken = buffers.get<Scan>("taken");
+  Scan& taken = buffers.get(buffer::kTaken);
   taken = executor_->scan(next_index_++);
-  buffers.get<Scan>("scan") = as_recorded(taken, range_scale_m_);
+  buffers.get(buffer::kScan) = as_recorded(taken, range_scale_m_);
 }
 
 }  // namespace insitu

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "stages/buffer_keys.h"
 #include "stages/executor.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -33,10 +34,10 @@ class MoveStage final : public Stage {
  public:
   explicit MoveStage(Executor& executor) : executor_(&executor) {}
   std::string name() const override { return stage_name::kMove; }
-  std::vector<std::string> reads() const override { return {"path"}; }
-  std::vector<std::string> writes() const override { return {"motion"}; }
+  std::vector<std::string> reads() const override { return buffer_names(buffer::kPath); }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kMotion); }
   bool should_run(const BufferStore& buffers) const override {
-    return !buffers.get<PlannedPath>("path").stop;
+    return !buffers.get(buffer::kPath).stop;
   }
   void run(BufferStore& buffers) override;
 
@@ -60,8 +61,12 @@ class ScanStage final : public Stage {
         tolerance_rad_(tolerance_rad),
         range_scale_m_(range_scale_m) {}
   std::string name() const override { return stage_name::kScan; }
-  std::vector<std::string> reads() const override { return {"motion", "path"}; }
-  std::vector<std::string> writes() const override { return {"taken", "scan"}; }
+  std::vector<std::string> reads() const override {
+    return buffer_names(buffer::kMotion, buffer::kPath);
+  }
+  std::vector<std::string> writes() const override {
+    return buffer_names(buffer::kTaken, buffer::kScan);
+  }
   bool should_run(const BufferStore& buffers) const override;
   void run(BufferStore& buffers) override;
 

@@ -21,12 +21,12 @@ ExploreStage::ExploreStage(const RobotConfig& robot, const ScannerConfig& scanne
 }
 
 void ExploreStage::run(BufferStore& buffers) {
-  const Plan& plan = buffers.get<Plan>("plan");
-  const auto& configs = buffers.get<ViewConfigSet>("view_configs").configs;
-  const auto& roadmap = buffers.get<Roadmap>("roadmap");
-  const auto& map = buffers.get<VoxelGrid>("map");
-  const auto& robot = buffers.get<RobotState>("robot_state");
-  Plan& out = buffers.get<Plan>("exploration");
+  const Plan& plan = buffers.get(buffer::kPlan);
+  const auto& configs = buffers.get(buffer::kViewConfigs).configs;
+  const auto& roadmap = buffers.get(buffer::kRoadmap);
+  const auto& map = buffers.get(buffer::kMap);
+  const auto& robot = buffers.get(buffer::kRobotState);
+  Plan& out = buffers.get(buffer::kExploration);
   out = Plan{};
   // What the last exploration view should have seen and did not.
   if (misses_.size() != map.size()) misses_.assign(map.size(), 0);

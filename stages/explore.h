@@ -21,6 +21,7 @@
 #include "schemas/pose.h"
 #include "schemas/robot_config.h"
 #include "schemas/scanner_config.h"
+#include "stages/buffer_keys.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -53,9 +54,10 @@ class ExploreStage final : public Stage {
 
   std::string name() const override { return stage_name::kExplore; }
   std::vector<std::string> reads() const override {
-    return {"plan", "view_configs", "roadmap", "map", "robot_state"};
+    return buffer_names(buffer::kPlan, buffer::kViewConfigs, buffer::kRoadmap, buffer::kMap,
+                        buffer::kRobotState);
   }
-  std::vector<std::string> writes() const override { return {"exploration"}; }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kExploration); }
   void run(BufferStore& buffers) override;
 
  private:

@@ -9,6 +9,7 @@
 
 #include "schemas/point_set.h"
 #include "schemas/scene.h"
+#include "stages/buffer_keys.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
 
@@ -30,8 +31,8 @@ class IngestStage final : public Stage {
   IngestStage(const ScannerConfig& scanner, const Aabb& object_bbox, IngestConfig config = {})
       : scanner_(scanner), object_bbox_(object_bbox), config_(config) {}
   std::string name() const override { return stage_name::kIngest; }
-  std::vector<std::string> reads() const override { return {"scan"}; }
-  std::vector<std::string> writes() const override { return {"scan_points"}; }
+  std::vector<std::string> reads() const override { return buffer_names(buffer::kScan); }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kScanPoints); }
   void run(BufferStore& buffers) override;
 
  private:

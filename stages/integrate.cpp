@@ -41,27 +41,27 @@ IntegrateStage::IntegrateStage(const ScannerConfig& scanner, const Aabb& object_
 }
 
 std::vector<std::string> IntegrateStage::reads() const {
-  std::vector<std::string> r{names_.scan};
-  if (!names_.registration.empty()) r.push_back(names_.registration);
-  if (!names_.scan_poses.empty()) r.push_back(names_.scan_poses);
-  r.push_back(names_.model);
+  std::vector<std::string> r = buffer_names(names_.scan);
+  if (!names_.registration.empty()) r.push_back(std::string(names_.registration.name));
+  if (!names_.scan_poses.empty()) r.push_back(std::string(names_.scan_poses.name));
+  r.push_back(std::string(names_.model.name));
   return r;
 }
 
-std::vector<std::string> IntegrateStage::writes() const { return {names_.model}; }
+std::vector<std::string> IntegrateStage::writes() const { return buffer_names(names_.model); }
 
 void IntegrateStage::run(BufferStore& buffers) {
-  const Scan& scan = buffers.get<Scan>(names_.scan);
+  const Scan& scan = buffers.get(names_.scan);
   const Pose X_WS = names_.registration.empty()
                         ? scan.X_WS
-                        : buffers.get<ScanRegistration>(names_.registration).X_WS;
-  PointSet& model = buffers.get<PointSet>(names_.model);
+                        : buffers.get(names_.registration).X_WS;
+  PointSet& model = buffers.get(names_.model);
   reintegrated_ = false;
   if (names_.scan_poses.empty()) {
     integrate(scan.image, X_WS, model);
     return;
   }
-  reintegrate_if_moved(buffers.get<ScanPoses>(names_.scan_poses), model);
+  reintegrate_if_moved(buffers.get(names_.scan_poses), model);
   integrate(scan.image, X_WS, model);
   if (stats_.inside_bbox > 0) kept_.push_back(Integrated{scan.index, scan.image, X_WS});
 }

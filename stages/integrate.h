@@ -18,6 +18,7 @@
 #include "schemas/scan.h"
 #include "schemas/scan_poses.h"
 #include "schemas/scanner_config.h"
+#include "stages/buffer_keys.h"
 #include "stages/spatial_hash.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -47,14 +48,14 @@ struct IntegrateConfig {
 
 /// The buffers IntegrateStage reads and writes (names configurable for the pipeline's wiring).
 struct IntegrateStageBuffers {
-  std::string scan = "scan";  ///< Scan (read): the range image
+  BufferKey<Scan> scan = buffer::kScan;  ///< read: the range image
   /// ScanRegistration (read, stages/register.h): its X_WS (the registered scanner pose) is used.
   /// Empty: no such buffer, scan.X_WS is taken as registered.
-  std::string registration = "registration";
-  std::string model = "model";  ///< PointSet (read and written in place), world frame
+  BufferKey<ScanRegistration> registration = buffer::kRegistration;
+  BufferKey<PointSet> model = buffer::kModel;  ///< read and written in place, world frame
   /// ScanPoses (read, schemas/scan_poses.h): the current poses of earlier scans. Empty: none,
   /// the model is never integrated again.
-  std::string scan_poses = "";
+  BufferKey<ScanPoses> scan_poses = {};
 };
 
 /// What one integration did with the scan's pixels.

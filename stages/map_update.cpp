@@ -30,18 +30,18 @@ bool MapUpdateConfig::is_valid(std::string* error) const {
 
 MapUpdateStage::MapUpdateStage(const ScannerConfig& scanner, const RobotConfig& robot,
                                MapUpdateConfig config, Parallelism parallelism,
-                               std::string registration_buffer)
+                               BufferKey<ScanRegistration> registration_buffer)
     : scanner_(scanner),
       robot_(robot),
       config_(config),
       parallelism_(parallelism),
-      registration_buffer_(std::move(registration_buffer)) {
+      registration_buffer_(registration_buffer) {
   std::string error;
   if (!config_.is_valid(&error)) throw std::invalid_argument("MapUpdateConfig: " + error);
 }
 
 void MapUpdateStage::run(BufferStore& buffers) {
-  const Scan& scan = buffers.get<Scan>("scan");
+  const Scan& scan = buffers.get(buffer::kScan);
   // The body is where the arm reports itself; the rays start from the registered pose when
   // there is one.
   std::array<Capsule, kNumArmCapsules> capsules_W;
@@ -51,15 +51,15 @@ void MapUpdateStage::run(BufferStore& buffers) {
     body_W = capsules_W;
   }
   if (registration_buffer_.empty()) {
-    update(scan, body_W, buffers.get<VoxelGrid>("map"));
+    update(scan, body_W, buffers.get(buffer::kMap));
     return;
   }
-  const Pose& X_WS = buffers.get<ScanRegistration>(registration_buffer_).X_WS;
+  const Pose& X_WS = buffers.get(registration_buffer_).X_WS;
   registered_.index = scan.index;
   registered_.joint_rad = scan.joint_rad;
   registered_.X_WS = X_WS;
   registered_.image = scan.image;  // the image buffer is reused from scan to scan
-  update(registered_, body_W, buffers.get<VoxelGrid>("map"));
+  update(registered_, body_W, buffers.get(buffer::kMap));
 }
 
 void MapUpdateStage::prepare_directions(int width, int height) {

@@ -19,6 +19,7 @@
 #include "schemas/scan.h"
 #include "schemas/scanner_config.h"
 #include "schemas/voxel_grid.h"
+#include "stages/buffer_keys.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
 
@@ -72,14 +73,14 @@ class MapUpdateStage : public Stage {
   /// body is filtered out. @throws std::invalid_argument if !config.is_valid().
   MapUpdateStage(const ScannerConfig& scanner, const RobotConfig& robot,
                  MapUpdateConfig config = {}, Parallelism parallelism = {},
-                 std::string registration_buffer = "");
+                 BufferKey<ScanRegistration> registration_buffer = {});
 
   std::string name() const override { return stage_name::kMapUpdate; }
   std::vector<std::string> reads() const override {
-    if (registration_buffer_.empty()) return {"scan"};
-    return {"scan", registration_buffer_};
+    if (registration_buffer_.empty()) return buffer_names(buffer::kScan);
+    return buffer_names(buffer::kScan, registration_buffer_);
   }
-  std::vector<std::string> writes() const override { return {"map"}; }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kMap); }
   void run(BufferStore& buffers) override;
 
   /// The update itself, with the robot's body given directly (world frame; may be empty).
@@ -98,7 +99,7 @@ class MapUpdateStage : public Stage {
   MapUpdateConfig config_;
   Parallelism parallelism_;
   MapUpdateStats stats_;
-  std::string registration_buffer_;
+  BufferKey<ScanRegistration> registration_buffer_;
   Scan registered_;  // the scan at its registered pose (scratch)
   // Scratch reused from run to run: the separable pixel directions of contract §5 (per column
   // sin/cos alpha, per row sin/cos beta), the scan's rays (one per pixel) and per-task counts.

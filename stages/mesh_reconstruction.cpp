@@ -438,8 +438,8 @@ MeshStage::MeshStage(const MeshConfig& config, MeshStageBuffers buffers, Paralle
     : names_(std::move(buffers)), reconstructor_(config, parallelism) {}
 
 void MeshStage::run(BufferStore& buffers) {
-  const PointSet& model = buffers.get<PointSet>(names_.model);
-  buffers.get<MeshResult>(names_.mesh) = reconstructor_.reconstruct(model);
+  const PointSet& model = buffers.get(names_.model);
+  buffers.get(names_.mesh) = reconstructor_.reconstruct(model);
 }
 
 }  // namespace insitu

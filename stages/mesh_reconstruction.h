@@ -17,6 +17,7 @@
 #include "kernels/parallel.h"
 #include "schemas/point_set.h"
 #include "schemas/triangle_mesh.h"
+#include "stages/buffer_keys.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
 
@@ -131,8 +132,8 @@ MeshResult reconstruct_mesh(const PointSet& points, const MeshConfig& config = {
 
 /// The buffers MeshStage reads and writes.
 struct MeshStageBuffers {
-  std::string model = "model";  ///< PointSet, the object model (read)
-  std::string mesh = "mesh";    ///< MeshResult (written)
+  BufferKey<PointSet> model = buffer::kModel;  ///< the object model (read)
+  BufferKey<MeshResult> mesh = buffer::kMesh;  ///< written
 };
 
 /// @system MeshStage
@@ -146,8 +147,8 @@ class MeshStage : public Stage {
   explicit MeshStage(const MeshConfig& config = {}, MeshStageBuffers buffers = {},
                      Parallelism parallelism = {});
   std::string name() const override { return stage_name::kMesh; }
-  std::vector<std::string> reads() const override { return {names_.model}; }
-  std::vector<std::string> writes() const override { return {names_.mesh}; }
+  std::vector<std::string> reads() const override { return buffer_names(names_.model); }
+  std::vector<std::string> writes() const override { return buffer_names(names_.mesh); }
   void run(BufferStore& buffers) override;
 
  private:

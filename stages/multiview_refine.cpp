@@ -338,17 +338,19 @@ void RefineStage::build_view(const Scan& scan) {
 }
 
 std::vector<std::string> RefineStage::reads() const {
-  return {names_.scan, names_.scan_points, names_.registration};
+  return buffer_names(names_.scan, names_.scan_points, names_.registration);
 }
 
-std::vector<std::string> RefineStage::writes() const { return {names_.refined, names_.scan_poses}; }
+std::vector<std::string> RefineStage::writes() const {
+  return buffer_names(names_.refined, names_.scan_poses);
+}
 
 void RefineStage::run(BufferStore& buffers) {
-  const Scan& scan = buffers.get<Scan>(names_.scan);
-  const PointSet& points = buffers.get<PointSet>(names_.scan_points);
-  const ScanRegistration& registration = buffers.get<ScanRegistration>(names_.registration);
-  ScanRegistration& refined = buffers.get<ScanRegistration>(names_.refined);
-  ScanPoses& poses = buffers.get<ScanPoses>(names_.scan_poses);
+  const Scan& scan = buffers.get(names_.scan);
+  const PointSet& points = buffers.get(names_.scan_points);
+  const ScanRegistration& registration = buffers.get(names_.registration);
+  ScanRegistration& refined = buffers.get(names_.refined);
+  ScanPoses& poses = buffers.get(names_.scan_poses);
   stats_ = MultiViewStats{};
   refined = registration;
   if (points.size() >= static_cast<std::size_t>(config_.min_object_points)) {

@@ -47,6 +47,7 @@
 #include "schemas/scan.h"
 #include "schemas/scan_poses.h"
 #include "schemas/scanner_config.h"
+#include "stages/buffer_keys.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
 
@@ -158,11 +159,12 @@ class MultiViewRefinement {
 
 /// The buffers RefineStage reads and writes (names configurable for the pipeline's wiring).
 struct RefineStageBuffers {
-  std::string scan = "scan";                  ///< Scan (read): the reported X_WS
-  std::string scan_points = "scan_points";    ///< PointSet (read): its points near the box, W
-  std::string registration = "registration";  ///< ScanRegistration (read): the registered X_WS
-  std::string refined = "refined";            ///< ScanRegistration (written): the refined X_WS
-  std::string scan_poses = "scan_poses";      ///< ScanPoses (written): every view's pose
+  BufferKey<Scan> scan = buffer::kScan;                   ///< read: the reported X_WS
+  BufferKey<PointSet> scan_points = buffer::kScanPoints;  ///< read: its points near the box, W
+  /// read: the registered X_WS
+  BufferKey<ScanRegistration> registration = buffer::kRegistration;
+  BufferKey<ScanRegistration> refined = buffer::kRefined;  ///< written: the refined X_WS
+  BufferKey<ScanPoses> scan_poses = buffer::kScanPoses;    ///< written: every view's pose
 };
 
 /// @system

@@ -68,9 +68,9 @@ NbvStage::NbvStage(const ScannerConfig& scanner, const Aabb& object_bbox, NbvCon
 }
 
 void NbvStage::run(BufferStore& buffers) {
-  rank(buffers.get<TargetSet>("targets"), buffers.get<VoxelGrid>("map"),
-       buffers.get<VisitedViews>("visited_views").flat_indices,
-       &buffers.get<ViewCandidates>("views"));
+  rank(buffers.get(buffer::kTargets), buffers.get(buffer::kMap),
+       buffers.get(buffer::kVisitedViews).flat_indices,
+       &buffers.get(buffer::kViews));
 }
 
 void NbvStage::reselect(double min_fraction, std::size_t max_count, ViewCandidates* out) const {

@@ -17,6 +17,7 @@
 #include "kernels/view_votes.h"
 #include "schemas/scanner_config.h"
 #include "schemas/view_tensor.h"
+#include "stages/buffer_keys.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -48,8 +49,10 @@ class NbvStage final : public Stage {
            Parallelism parallelism);
 
   std::string name() const override { return stage_name::kNbv; }
-  std::vector<std::string> reads() const override { return {"targets", "map", "visited_views"}; }
-  std::vector<std::string> writes() const override { return {"views"}; }
+  std::vector<std::string> reads() const override {
+    return buffer_names(buffer::kTargets, buffer::kMap, buffer::kVisitedViews);
+  }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kViews); }
   void run(BufferStore& buffers) override;
   /// What run() does, on explicit arguments: votes with `targets` against `map`, clears the
   /// viewpoints in `visited` (flat indices), and writes the ranked candidates to `out`.

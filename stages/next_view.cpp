@@ -8,21 +8,21 @@
 namespace insitu {
 
 void NextViewStage::run(BufferStore& buffers) {
-  NextView& next = buffers.get<NextView>("next_view");
-  PlannedPath& path = buffers.get<PlannedPath>("path");
-  ScanOrigin& origin = buffers.get<ScanOrigin>("scan_origin");
+  NextView& next = buffers.get(buffer::kNextView);
+  PlannedPath& path = buffers.get(buffer::kPath);
+  ScanOrigin& origin = buffers.get(buffer::kScanOrigin);
   next = NextView{};
   origin = ScanOrigin{};
-  if (buffers.get<IterationInput>("iteration").initial) {
+  if (buffers.get(buffer::kIteration).initial) {
     next.initial = true;
     path = PlannedPath{};  // an empty path: the arm does not move
     origin.kind = "initial";
     return;
   }
-  const Plan& modeling = buffers.get<Plan>("plan");
-  const SecondTier& tier = buffers.get<SecondTier>("second_tier");
+  const Plan& modeling = buffers.get(buffer::kPlan);
+  const SecondTier& tier = buffers.get(buffer::kSecondTier);
   next.second_tier = tier.active;
-  next.plan = modeling.kind == PlanKind::kModeling ? modeling : buffers.get<Plan>("exploration");
+  next.plan = modeling.kind == PlanKind::kModeling ? modeling : buffers.get(buffer::kExploration);
   if (tier.active && next.plan.kind == PlanKind::kNone) {
     // The second tier does not explore: the exploration plan is still the first tier's.
     char share[128];

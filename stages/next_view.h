@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "stages/buffer_keys.h"
 #include "stages/executor_stages.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
@@ -42,12 +43,15 @@ class NextViewStage final : public Stage {
  public:
   std::string name() const override { return stage_name::kNextView; }
   std::vector<std::string> reads() const override {
-    return {"iteration", "plan", "exploration", "second_tier"};
+    return buffer_names(buffer::kIteration, buffer::kPlan, buffer::kExploration,
+                        buffer::kSecondTier);
   }
   std::vector<std::string> optional_reads() const override {
-    return {"plan", "exploration", "second_tier"};
+    return buffer_names(buffer::kPlan, buffer::kExploration, buffer::kSecondTier);
   }
-  std::vector<std::string> writes() const override { return {"path", "scan_origin", "next_view"}; }
+  std::vector<std::string> writes() const override {
+    return buffer_names(buffer::kPath, buffer::kScanOrigin, buffer::kNextView);
+  }
   void run(BufferStore& buffers) override;
 };
 

@@ -25,11 +25,11 @@ std::vector<JointVector> path_from_robot(const JointVector& reported_rad,
 }
 
 void PathSearchStage::run(BufferStore& buffers) {
-  const auto& views = buffers.get<ViewCandidates>("views");
-  const auto& configs = buffers.get<ViewConfigSet>("view_configs").configs;
-  const auto& roadmap = buffers.get<Roadmap>("roadmap");
-  const auto& robot = buffers.get<RobotState>("robot_state");
-  Plan& plan = buffers.get<Plan>("plan");
+  const auto& views = buffers.get(buffer::kViews);
+  const auto& configs = buffers.get(buffer::kViewConfigs).configs;
+  const auto& roadmap = buffers.get(buffer::kRoadmap);
+  const auto& robot = buffers.get(buffer::kRobotState);
+  Plan& plan = buffers.get(buffer::kPlan);
   plan = Plan{};
 
   if (views.views.empty()) {
@@ -83,7 +83,7 @@ void PathSearchStage::run(BufferStore& buffers) {
                   std::to_string(views.targets) + " targets)";
     return;
   }
-  const auto examined = buffers.get<ViewConfigSet>("view_configs").views_examined;
+  const auto examined = buffers.get(buffer::kViewConfigs).views_examined;
   plan.detail = "no modeling view configuration of the " + std::to_string(examined) + " of " +
                 std::to_string(views.views.size()) + " candidates examined is free and connected (" +
                 std::to_string(configs.size()) + " configurations: " + std::to_string(unknown) +

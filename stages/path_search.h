@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "stages/buffer_keys.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -65,9 +66,10 @@ class PathSearchStage final : public Stage {
 
   std::string name() const override { return stage_name::kPathSearch; }
   std::vector<std::string> reads() const override {
-    return {"views", "view_configs", "roadmap", "robot_state"};
+    return buffer_names(buffer::kViews, buffer::kViewConfigs, buffer::kRoadmap,
+                        buffer::kRobotState);
   }
-  std::vector<std::string> writes() const override { return {"plan"}; }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kPlan); }
   void run(BufferStore& buffers) override;
 
  private:

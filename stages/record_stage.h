@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "schemas/dataset.h"
+#include "stages/buffer_keys.h"
 #include "stages/executor.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -28,13 +29,15 @@ class RecordStage final : public Stage {
  public:
   explicit RecordStage(DatasetWriter& writer) : writer_(&writer) {}
   std::string name() const override { return stage_name::kRecord; }
-  std::vector<std::string> reads() const override { return {"taken", "scan_origin", "motion"}; }
-  std::vector<std::string> writes() const override { return {"recorded"}; }
+  std::vector<std::string> reads() const override {
+    return buffer_names(buffer::kTaken, buffer::kScanOrigin, buffer::kMotion);
+  }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kRecorded); }
   void run(BufferStore& buffers) override {
-    ScanOrigin origin = buffers.get<ScanOrigin>("scan_origin");
-    origin.path_length_rad = buffers.get<MotionResult>("motion").path_length_rad;
-    writer_->add(buffers.get<Scan>("taken"), origin);
-    buffers.get<RecordedScans>("recorded").count = static_cast<int>(writer_->dataset().scans.size());
+    ScanOrigin origin = buffers.get(buffer::kScanOrigin);
+    origin.path_length_rad = buffers.get(buffer::kMotion).path_length_rad;
+    writer_->add(buffers.get(buffer::kTaken), origin);
+    buffers.get(buffer::kRecorded).count = static_cast<int>(writer_->dataset().scans.size());
   }
 
  private:

@@ -373,19 +373,19 @@ RegisterStage::RegisterStage(const RegisterConfig& config, RegisterStageBuffers 
     : names_(std::move(buffers)), registration_(config) {}
 
 std::vector<std::string> RegisterStage::reads() const {
-  return {names_.scan, names_.scan_points, names_.model};
+  return buffer_names(names_.scan, names_.scan_points, names_.model);
 }
 
 std::vector<std::string> RegisterStage::writes() const {
-  return {names_.registration, names_.registered_points};
+  return buffer_names(names_.registration, names_.registered_points);
 }
 
 void RegisterStage::run(BufferStore& buffers) {
-  const Scan& scan = buffers.get<Scan>(names_.scan);
-  const PointSet& points = buffers.get<PointSet>(names_.scan_points);
-  const PointSet& model = buffers.get<PointSet>(names_.model);
-  ScanRegistration& out = buffers.get<ScanRegistration>(names_.registration);
-  PointSet& moved = buffers.get<PointSet>(names_.registered_points);
+  const Scan& scan = buffers.get(names_.scan);
+  const PointSet& points = buffers.get(names_.scan_points);
+  const PointSet& model = buffers.get(names_.model);
+  ScanRegistration& out = buffers.get(names_.registration);
+  PointSet& moved = buffers.get(names_.registered_points);
 
   out.result = RegisterResult{};
   if (!model.empty()) {

@@ -17,6 +17,7 @@
 #include "kernels/kdtree.h"
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
+#include "stages/buffer_keys.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
 
@@ -148,13 +149,13 @@ class PointToPlaneRegistration {
 
 /// The buffers RegisterStage reads and writes (names configurable for the pipeline's wiring).
 struct RegisterStageBuffers {
-  std::string scan = "scan";                      ///< Scan: for the reported X_WS (read)
-  std::string scan_points = "scan_points";        ///< PointSet: the scan's object points in W
-                                                  ///< through the reported X_WS (read)
-  std::string model = "model";                    ///< PointSet with normals, W (read)
-  std::string registration = "registration";      ///< ScanRegistration (written)
-  std::string registered_points = "registered_points";  ///< PointSet: scan_points moved by the
-                                                        ///< correction (written)
+  BufferKey<Scan> scan = buffer::kScan;  ///< for the reported X_WS (read)
+  /// The scan's object points in W through the reported X_WS (read).
+  BufferKey<PointSet> scan_points = buffer::kScanPoints;
+  BufferKey<PointSet> model = buffer::kModel;  ///< with normals, W (read)
+  BufferKey<ScanRegistration> registration = buffer::kRegistration;  ///< written
+  /// scan_points moved by the correction (written).
+  BufferKey<PointSet> registered_points = buffer::kRegisteredPoints;
 };
 
 /// What RegisterStage writes: the result and the scanner pose to use from now on.

@@ -179,9 +179,9 @@ void RoadmapStage::run(BufferStore& buffers) {
 }
 
 void RoadmapStage::update_prm(BufferStore& buffers) {
-  const auto& map = buffers.get<VoxelGrid>("map");
-  const auto& robot_state = buffers.get<RobotState>("robot_state");
-  auto& roadmap = buffers.get<Roadmap>("roadmap");
+  const auto& map = buffers.get(buffer::kMap);
+  const auto& robot_state = buffers.get(buffer::kRobotState);
+  auto& roadmap = buffers.get(buffer::kRoadmap);
 
   if (!checker_ || checked_map_ != &map) {
     checker_ = std::make_unique<ArmMapChecker>(map, config_.check, parallelism_);
@@ -209,9 +209,9 @@ void RoadmapStage::update_prm(BufferStore& buffers) {
 }
 
 void RoadmapStage::add_goals(BufferStore& buffers) {
-  const auto& robot_state = buffers.get<RobotState>("robot_state");
-  const auto& view_configs = buffers.get<ViewConfigSet>("view_configs");
-  auto& roadmap = buffers.get<Roadmap>("roadmap");
+  const auto& robot_state = buffers.get(buffer::kRobotState);
+  const auto& view_configs = buffers.get(buffer::kViewConfigs);
+  auto& roadmap = buffers.get(buffer::kRoadmap);
   SbicPrm& prm = *roadmap.prm;
   const Clock::time_point t_goals = Clock::now();
 

@@ -21,6 +21,7 @@
 #include "kernels/parallel.h"
 #include "schemas/pose.h"
 #include "schemas/robot_config.h"
+#include "stages/buffer_keys.h"
 #include "stages/planning_buffers.h"
 #include "stages/sbic_prm.h"
 #include "stages/stage.h"
@@ -120,8 +121,10 @@ class RoadmapStage final : public Stage {
   ~RoadmapStage() override;
 
   std::string name() const override { return stage_name::kRoadmapUpdate; }
-  std::vector<std::string> reads() const override { return {"map", "robot_state", "view_configs"}; }
-  std::vector<std::string> writes() const override { return {"roadmap"}; }
+  std::vector<std::string> reads() const override {
+    return buffer_names(buffer::kMap, buffer::kRobotState, buffer::kViewConfigs);
+  }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kRoadmap); }
   void run(BufferStore& buffers) override;
 
   /// SBIC-PRM's build (first call) or incremental update against the map: reads map,
@@ -159,10 +162,10 @@ class RoadmapStage final : public Stage {
       return goals_ ? stage_name::kRoadmapGoals : stage_name::kRoadmapUpdate;
     }
     std::vector<std::string> reads() const override {
-      if (goals_) return {"roadmap", "robot_state", "view_configs"};
-      return {"map", "robot_state"};
+      if (goals_) return buffer_names(buffer::kRoadmap, buffer::kRobotState, buffer::kViewConfigs);
+      return buffer_names(buffer::kMap, buffer::kRobotState);
     }
-    std::vector<std::string> writes() const override { return {"roadmap"}; }
+    std::vector<std::string> writes() const override { return buffer_names(buffer::kRoadmap); }
     void run(BufferStore& buffers) override {
       goals_ ? owner_->add_goals(buffers) : owner_->update_prm(buffers);
     }

@@ -15,15 +15,15 @@ double SecondTierStage::share_of_active(std::size_t all, std::size_t active) con
 }
 
 void SecondTierStage::run(BufferStore& buffers) {
-  SecondTier& tier = buffers.get<SecondTier>("second_tier");
+  SecondTier& tier = buffers.get(buffer::kSecondTier);
   tier = SecondTier{};
-  const Plan& exploration = buffers.get<Plan>("exploration");
-  if (plans_something(buffers.get<Plan>("plan"), exploration) || config_.min_fraction <= 0) return;
-  const std::size_t all = buffers.get<TargetSet>("targets").size();
-  const double share = share_of_active(all, buffers.get<TargetSet>("active_targets").size());
+  const Plan& exploration = buffers.get(buffer::kExploration);
+  if (plans_something(buffers.get(buffer::kPlan), exploration) || config_.min_fraction <= 0) return;
+  const std::size_t all = buffers.get(buffer::kTargets).size();
+  const double share = share_of_active(all, buffers.get(buffer::kActiveTargets).size());
   if (!(share < config_.first_tier_fraction)) return;
   if (!nbv_->planner().reselect(share, config_.max_candidates,
-                                &buffers.get<ViewCandidates>("views")))
+                                &buffers.get(buffer::kViews)))
     return;
   tier.active = true;
   tier.first_detail = exploration.detail;

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "stages/buffer_keys.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
 #include "stages/view_planner.h"
@@ -58,9 +59,12 @@ class SecondTierStage final : public Stage {
 
   std::string name() const override { return stage_name::kSecondTier; }
   std::vector<std::string> reads() const override {
-    return {"plan", "exploration", "targets", "active_targets", "views"};
+    return buffer_names(buffer::kPlan, buffer::kExploration, buffer::kTargets,
+                        buffer::kActiveTargets, buffer::kViews);
   }
-  std::vector<std::string> writes() const override { return {"views", "second_tier"}; }
+  std::vector<std::string> writes() const override {
+    return buffer_names(buffer::kViews, buffer::kSecondTier);
+  }
   void run(BufferStore& buffers) override;
 
   /// The second tier's bar as a share of the `active` targets, for `all` targets in all

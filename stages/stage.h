@@ -8,48 +8,69 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <typeinfo>
 #include <vector>
 
 namespace insitu {
 
+/// The name and the type of one buffer of a BufferStore. Every buffer of the iteration has one
+/// key, declared once in stages/buffer_keys.h; BufferStore takes its type from the key, so a
+/// stage cannot name a buffer with a mistyped string or read it as another type.
+/// An empty name (a default-constructed key) stands for no buffer: the optional inputs of a
+/// stage's *StageBuffers struct.
+template <class T>
+struct BufferKey {
+  std::string_view name;  ///< the buffer's name in the store and in the DAG's declarations
+  constexpr bool empty() const { return name.empty(); }
+};
+
+/// The names of `keys`, in order: for Stage::reads() and writes(), GatedStage's condition
+/// reads and a graph's inputs, which the DAG (pipeline/dag.h) compares as names.
+template <class... T>
+std::vector<std::string> buffer_names(BufferKey<T>... keys) {
+  return {std::string(keys.name)...};
+}
+
 /// Named, typed buffers shared by the stages of one pipeline. Every buffer is created
 /// (emplace) before the scheduler runs; while it runs the map is only read, so stages on
-/// different threads may look up buffers concurrently. Each buffer has at most one writer
-/// stage (the DAG checks it), and readers run only after their writers have finished.
+/// different threads may look up buffers concurrently. A buffer may have several writer stages
+/// (pipeline/dag.h: they apply in the graph's insertion order), and a stage runs only after the
+/// earlier writers of what it reads have finished.
 class BufferStore {
  public:
-  /// Creates (or replaces) buffer `name` holding a T built from `args`.
+  /// Creates (or replaces) the buffer of `key` holding a T built from `args`.
   template <class T, class... Args>
-  T& emplace(const std::string& name, Args&&... args) {
+  T& emplace(BufferKey<T> key, Args&&... args) {
     auto slot = std::make_unique<std::any>(std::in_place_type<T>, std::forward<Args>(args)...);
     T* value = std::any_cast<T>(slot.get());
-    slots_[name] = std::move(slot);
+    slots_[std::string(key.name)] = std::move(slot);
     return *value;
   }
 
-  bool contains(const std::string& name) const { return slots_.count(name) != 0; }
+  /// By name: the DAG checks its graph's inputs against the store with the names stages declare.
+  bool contains(std::string_view name) const { return slots_.find(name) != slots_.end(); }
 
   /// @throws std::logic_error if there is no such buffer or it holds another type.
   template <class T>
-  T& get(const std::string& name) {
-    return *std::any_cast<T>(&find(name, typeid(T)));
+  T& get(BufferKey<T> key) {
+    return *std::any_cast<T>(&find(key.name, typeid(T)));
   }
   template <class T>
-  const T& get(const std::string& name) const {
-    return *std::any_cast<T>(&find(name, typeid(T)));
+  const T& get(BufferKey<T> key) const {
+    return *std::any_cast<T>(&find(key.name, typeid(T)));
   }
 
  private:
-  std::any& find(const std::string& name, const std::type_info& type) const {
+  std::any& find(std::string_view name, const std::type_info& type) const {
     auto it = slots_.find(name);
-    if (it == slots_.end()) throw std::logic_error("no buffer named '" + name + "'");
+    if (it == slots_.end()) throw std::logic_error("no buffer named '" + std::string(name) + "'");
     if (it->second->type() != type)
-      throw std::logic_error("buffer '" + name + "' holds " + it->second->type().name() +
-                             ", not " + type.name());
+      throw std::logic_error("buffer '" + std::string(name) + "' holds " +
+                             it->second->type().name() + ", not " + type.name());
     return *it->second;
   }
-  std::map<std::string, std::unique_ptr<std::any>> slots_;
+  std::map<std::string, std::unique_ptr<std::any>, std::less<>> slots_;
 };
 
 /// One step of an iteration. A stage declares the buffers it reads and writes; the pipeline

@@ -48,25 +48,25 @@ TargetStage::TargetStage(const ScannerConfig& scanner, const Aabb& object_bbox, 
 }
 
 std::vector<std::string> TargetStage::reads() const {
-  std::vector<std::string> r{names_.scan};
-  if (!names_.registration.empty()) r.push_back(names_.registration);
-  r.push_back(names_.model);
-  r.push_back(names_.targets);  // updated in place: the set of the scans before
+  std::vector<std::string> r = buffer_names(names_.scan);
+  if (!names_.registration.empty()) r.push_back(std::string(names_.registration.name));
+  r.push_back(std::string(names_.model.name));
+  r.push_back(std::string(names_.targets.name));  // updated in place: the set of the scans before
   return r;
 }
 
-std::vector<std::string> TargetStage::writes() const { return {names_.targets}; }
+std::vector<std::string> TargetStage::writes() const { return buffer_names(names_.targets); }
 
 void TargetStage::run(BufferStore& buffers) {
-  const Scan& scan = buffers.get<Scan>(names_.scan);
+  const Scan& scan = buffers.get(names_.scan);
   const Pose X_WS = names_.registration.empty()
                         ? scan.X_WS
-                        : buffers.get<ScanRegistration>(names_.registration).X_WS;
+                        : buffers.get(names_.registration).X_WS;
   // The loop annotates the attempts of the targets it aimed at (TargetSet::attempts) in the
   // buffer between runs; the buffer still holds this stage's last output, target for target.
-  TargetSet& out = buffers.get<TargetSet>(names_.targets);
+  TargetSet& out = buffers.get(names_.targets);
   if (out.size() == targets_.size()) targets_.mutable_attempts() = out.attempts();
-  update(scan.image, X_WS, scan.index, buffers.get<PointSet>(names_.model));
+  update(scan.image, X_WS, scan.index, buffers.get(names_.model));
   out = targets_;
 }
 

@@ -22,6 +22,7 @@
 #include "schemas/scan.h"
 #include "schemas/scanner_config.h"
 #include "schemas/target_set.h"
+#include "stages/buffer_keys.h"
 #include "stages/spatial_hash.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -70,12 +71,12 @@ struct TargetConfig {
 
 /// The buffers TargetStage reads and writes (names configurable for the pipeline's wiring).
 struct TargetStageBuffers {
-  std::string scan = "scan";  ///< Scan (read): the range image and Scan::index
+  BufferKey<Scan> scan = buffer::kScan;  ///< read: the range image and Scan::index
   /// ScanRegistration (read, stages/register.h): its X_WS (the registered scanner pose) is used.
   /// Empty: no such buffer, scan.X_WS is taken as registered.
-  std::string registration = "registration";
-  std::string model = "model";      ///< PointSet (read): the object cloud, world frame
-  std::string targets = "targets";  ///< TargetSet (written)
+  BufferKey<ScanRegistration> registration = buffer::kRegistration;
+  BufferKey<PointSet> model = buffer::kModel;       ///< read: the object cloud, world frame
+  BufferKey<TargetSet> targets = buffer::kTargets;  ///< written
 };
 
 /// What one update did.

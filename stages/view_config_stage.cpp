@@ -36,9 +36,9 @@ ViewConfigStage::ViewConfigStage(const RobotConfig& robot, const Pose& X_FS,
 ViewConfigStage::~ViewConfigStage() = default;
 
 void ViewConfigStage::run(BufferStore& buffers) {
-  const auto& views = buffers.get<ViewCandidates>("views").views;
-  const auto& map = buffers.get<VoxelGrid>("map");
-  auto& out = buffers.get<ViewConfigSet>("view_configs");
+  const auto& views = buffers.get(buffer::kViews).views;
+  const auto& map = buffers.get(buffer::kMap);
+  auto& out = buffers.get(buffer::kViewConfigs);
   if (!checker_ || checked_map_ != &map) {
     checker_ = std::make_unique<ArmMapChecker>(map, config_.check, parallelism_);
     checked_map_ = &map;

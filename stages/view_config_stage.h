@@ -17,6 +17,7 @@
 #include "kernels/parallel.h"
 #include "schemas/pose.h"
 #include "schemas/robot_config.h"
+#include "stages/buffer_keys.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
@@ -46,8 +47,10 @@ class ViewConfigStage final : public Stage {
   ~ViewConfigStage() override;
 
   std::string name() const override { return stage_name::kViewConfigs; }
-  std::vector<std::string> reads() const override { return {"views", "map"}; }
-  std::vector<std::string> writes() const override { return {"view_configs"}; }
+  std::vector<std::string> reads() const override {
+    return buffer_names(buffer::kViews, buffer::kMap);
+  }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kViewConfigs); }
   void run(BufferStore& buffers) override;
 
  private:

@@ -75,15 +75,15 @@ std::vector<Viewpoint> centre_facing_views(const ViewSpace& space,
 }
 
 ViewPlannerStage::ViewPlannerStage(std::unique_ptr<ViewPlanner> planner,
-                                   std::string targets_buffer)
-    : planner_(std::move(planner)), targets_buffer_(std::move(targets_buffer)) {
+                                   BufferKey<TargetSet> targets_buffer)
+    : planner_(std::move(planner)), targets_buffer_(targets_buffer) {
   if (!planner_) throw std::invalid_argument("ViewPlannerStage: no planner");
 }
 
 void ViewPlannerStage::run(BufferStore& buffers) {
-  planner_->rank(buffers.get<TargetSet>(targets_buffer_), buffers.get<VoxelGrid>("map"),
-                 buffers.get<VisitedViews>("visited_views").flat_indices,
-                 &buffers.get<ViewCandidates>("views"));
+  planner_->rank(buffers.get(targets_buffer_), buffers.get(buffer::kMap),
+                 buffers.get(buffer::kVisitedViews).flat_indices,
+                 &buffers.get(buffer::kViews));
 }
 
 std::size_t view_positions_in_reach(const Scene& scene, std::size_t enough) {

@@ -29,6 +29,7 @@
 #include "schemas/target_set.h"
 #include "schemas/view_tensor.h"
 #include "schemas/voxel_grid.h"
+#include "stages/buffer_keys.h"
 #include "stages/nbv.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
@@ -102,13 +103,13 @@ void require_object_in_reach(const Scene& scene);
 class ViewPlannerStage final : public Stage {
  public:
   explicit ViewPlannerStage(std::unique_ptr<ViewPlanner> planner,
-                            std::string targets_buffer = "targets");
+                            BufferKey<TargetSet> targets_buffer = buffer::kTargets);
 
   std::string name() const override { return stage_name::kNbv; }
   std::vector<std::string> reads() const override {
-    return {targets_buffer_, "map", "visited_views"};
+    return buffer_names(targets_buffer_, buffer::kMap, buffer::kVisitedViews);
   }
-  std::vector<std::string> writes() const override { return {"views"}; }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kViews); }
   void run(BufferStore& buffers) override;
 
   const ViewSpace& space() const { return planner_->space(); }
@@ -116,7 +117,7 @@ class ViewPlannerStage final : public Stage {
 
  private:
   std::unique_ptr<ViewPlanner> planner_;
-  std::string targets_buffer_;
+  BufferKey<TargetSet> targets_buffer_;
 };
 
 }  // namespace insitu

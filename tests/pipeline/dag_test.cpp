@@ -196,9 +196,9 @@ TEST(StageGraph, MissingBuffers) {
   Declared a("a", {"scan"}, {"x"});
   const StageGraph graph({&a}, {"scan"});
   BufferStore store;
-  store.emplace<int>("x", 0);
+  store.emplace(BufferKey<int>{"x"}, 0);
   EXPECT_THAT(graph.missing_buffers(store), ElementsAre("scan"));
-  store.emplace<int>("scan", 0);
+  store.emplace(BufferKey<int>{"scan"}, 0);
   EXPECT_TRUE(graph.missing_buffers(store).empty());
 }
 

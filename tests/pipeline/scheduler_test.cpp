@@ -14,6 +14,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -31,6 +32,11 @@ using ::testing::MatchesRegex;
 // A hang guard, not a timing assertion: a correct scheduler meets every rendezvous within
 // microseconds; a serial one never does, and fails after this instead of hanging.
 constexpr auto kRendezvousTimeout = std::chrono::seconds(10);
+
+// The made-up buffers of these graphs, named as the stages declare them: ints, and the
+// randomised graph's 64-bit words.
+constexpr BufferKey<int> key(std::string_view name) { return {name}; }
+constexpr BufferKey<std::uint64_t> word_key(std::string_view name) { return {name}; }
 
 class FnStage final : public Stage {
  public:
@@ -88,15 +94,15 @@ INSTANTIATE_TEST_SUITE_P(Workers, SchedulerThreads, ::testing::Values(1, 2),
 TEST_P(SchedulerThreads, DiamondRunsInDependencyOrder) {
   // seed=3; a = seed+1 = 4; b = 2a = 8; c = a+10 = 14; d = 100b + c = 814.
   FnStage a("A", {"seed"}, {"a"},
-            [](BufferStore& s) { s.get<int>("a") = s.get<int>("seed") + 1; });
-  FnStage b("B", {"a"}, {"b"}, [](BufferStore& s) { s.get<int>("b") = 2 * s.get<int>("a"); });
-  FnStage c("C", {"a"}, {"c"}, [](BufferStore& s) { s.get<int>("c") = s.get<int>("a") + 10; });
+            [](BufferStore& s) { s.get(key("a")) = s.get(key("seed")) + 1; });
+  FnStage b("B", {"a"}, {"b"}, [](BufferStore& s) { s.get(key("b")) = 2 * s.get(key("a")); });
+  FnStage c("C", {"a"}, {"c"}, [](BufferStore& s) { s.get(key("c")) = s.get(key("a")) + 10; });
   FnStage d("D", {"b", "c"}, {"d"},
-            [](BufferStore& s) { s.get<int>("d") = 100 * s.get<int>("b") + s.get<int>("c"); });
+            [](BufferStore& s) { s.get(key("d")) = 100 * s.get(key("b")) + s.get(key("c")); });
   const StageGraph graph({&a, &b, &c, &d}, {"seed"});
   BufferStore store;
-  for (const char* name : {"seed", "a", "b", "c", "d"}) store.emplace<int>(name, 0);
-  store.get<int>("seed") = 3;
+  for (const char* name : {"seed", "a", "b", "c", "d"}) store.emplace(key(name), 0);
+  store.get(key("seed")) = 3;
 
   Scheduler scheduler(Parallelism{GetParam()});
   ASSERT_EQ(scheduler.threads(), GetParam());
@@ -105,7 +111,7 @@ TEST_P(SchedulerThreads, DiamondRunsInDependencyOrder) {
   ASSERT_TRUE(result);
   EXPECT_EQ(result.status, RunResult::Status::kCompleted);
   EXPECT_TRUE(result.not_run.empty());
-  EXPECT_EQ(store.get<int>("d"), 814);
+  EXPECT_EQ(store.get(key("d")), 814);
   EXPECT_THAT(names_of(result), ElementsAre("A", "B", "C", "D"));  // insertion order
   for (std::size_t i = 0; i < result.timings.size(); ++i) {
     const StageTiming& t = result.timings[i];
@@ -142,7 +148,7 @@ TEST_P(SchedulerThreads, OneWorkerRunsInInsertionOrder) {
   FnStage late("late", {}, {"l"}, record("late"));
   const StageGraph graph({&first, &other, &mid, &sink, &late});
   BufferStore store;
-  for (const char* name : {"f", "m", "o", "l"}) store.emplace<int>(name, 0);
+  for (const char* name : {"f", "m", "o", "l"}) store.emplace(key(name), 0);
   if (GetParam() != 1) GTEST_SKIP() << "the start order is fixed only with one worker";
   Scheduler(Parallelism{1}).run(graph, store);
   EXPECT_THAT(started, ElementsAre("first", "other", "mid", "sink", "late"));
@@ -164,8 +170,8 @@ TEST_P(SchedulerThreads, IndependentStagesRunConcurrently) {
   FnStage join("join", {"p", "q"}, {}, [](BufferStore&) {});
   const StageGraph graph({&p, &q, &join});
   BufferStore store;
-  store.emplace<int>("p", 0);
-  store.emplace<int>("q", 0);
+  store.emplace(key("p"), 0);
+  store.emplace(key("q"), 0);
 
   Scheduler scheduler(Parallelism{GetParam()});
   const RunResult result = scheduler.run(graph, store);
@@ -186,8 +192,8 @@ TEST_P(SchedulerThreads, StopRequestStopsBeforeTheNextStage) {
   FnStage c("C", {"b"}, {}, [](BufferStore&) { ADD_FAILURE() << "C ran after the stop"; });
   const StageGraph graph({&a, &b, &c});
   BufferStore store;
-  store.emplace<int>("a", 0);
-  store.emplace<int>("b", 0);
+  store.emplace(key("a"), 0);
+  store.emplace(key("b"), 0);
 
   Scheduler scheduler(Parallelism{GetParam()});
   const RunResult result = scheduler.run(graph, store, [&] {
@@ -216,7 +222,7 @@ TEST_P(SchedulerThreads, StopBeforeTheFirstStageRunsNothing) {
   FnStage b("B", {"a"}, {}, [](BufferStore&) { ADD_FAILURE() << "B ran"; });
   const StageGraph graph({&a, &b});
   BufferStore store;
-  store.emplace<int>("a", 0);
+  store.emplace(key("a"), 0);
   const RunResult result =
       Scheduler(Parallelism{GetParam()}).run(graph, store, [] { return true; });
   EXPECT_EQ(result.status, RunResult::Status::kStopped);
@@ -246,8 +252,8 @@ TEST_P(SchedulerThreads, StopLetsRunningStagesFinish) {
   FnStage s("S", {"q"}, {}, [](BufferStore&) { ADD_FAILURE() << "S ran"; });
   const StageGraph graph({&p, &q, &r, &s});
   BufferStore store;
-  store.emplace<int>("p", 0);
-  store.emplace<int>("q", 0);
+  store.emplace(key("p"), 0);
+  store.emplace(key("q"), 0);
 
   const RunResult result =
       Scheduler(Parallelism{GetParam()}).run(graph, store, [&] { return stop.load(); });
@@ -265,7 +271,7 @@ TEST_P(SchedulerThreads, ExceptionNamesTheStageAndKeepsTheOriginal) {
   FnStage mesh("mesh", {"model"}, {}, [&](BufferStore&) { mesh_ran = true; });
   const StageGraph graph({&registration, &integrate, &mesh}, {"scan"});
   BufferStore store;
-  for (const char* name : {"scan", "cloud", "model"}) store.emplace<int>(name, 0);
+  for (const char* name : {"scan", "cloud", "model"}) store.emplace(key(name), 0);
 
   Scheduler scheduler(Parallelism{GetParam()});
   try {
@@ -358,7 +364,7 @@ TEST(Scheduler, FailuresAreDeterministicAcrossThreadCounts) {
       FnStage free_stage("free", {}, {}, mark("free", false));
       const StageGraph graph({&slow_ok, &fail_b, &fail_c, &after_b, &after_c, &free_stage});
       BufferStore store;
-      for (const char* name : {"s", "b", "c"}) store.emplace<int>(name, 0);
+      for (const char* name : {"s", "b", "c"}) store.emplace(key(name), 0);
       std::string reported;
       try {
         Scheduler(Parallelism{threads}).run(graph, store);
@@ -410,13 +416,13 @@ TEST(Scheduler, ResultsEqualTheStagesRunInInsertionOrder) {
   };
   const auto step = [mix](const Spec& spec, BufferStore& s) {
     std::uint64_t h = 1469598103934665603ull ^ std::hash<std::string>{}(spec.name);
-    for (const auto& r : spec.reads) h = mix(h, s.get<std::uint64_t>(r));
-    s.get<std::uint64_t>(spec.write) = h;
+    for (const auto& r : spec.reads) h = mix(h, s.get(word_key(r)));
+    s.get(word_key(spec.write)) = h;
   };
   const std::vector<std::string> buffers = {"in", "v1", "v2", "v3", "v4", "v5", "v6", "v7"};
   const auto fill = [&](BufferStore& store) {
     std::uint64_t start = 0x9e3779b97f4a7c15ull;
-    for (const auto& b : buffers) store.emplace<std::uint64_t>(b, start++);
+    for (const auto& b : buffers) store.emplace(word_key(b), start++);
   };
   BufferStore reference;
   fill(reference);
@@ -447,7 +453,7 @@ TEST(Scheduler, ResultsEqualTheStagesRunInInsertionOrder) {
       ASSERT_TRUE(result);
       ASSERT_EQ(result.timings.size(), specs.size());
       for (const auto& buffer : buffers)
-        EXPECT_EQ(store.get<std::uint64_t>(buffer), reference.get<std::uint64_t>(buffer))
+        EXPECT_EQ(store.get(word_key(buffer)), reference.get(word_key(buffer)))
             << buffer << ", " << threads << " threads";
       // Every stage started after all its predecessors ended, by the recorded times.
       for (std::size_t s = 0; s < graph.size(); ++s)
@@ -471,7 +477,7 @@ class GatedFnStage final : public Stage {
   }
   std::vector<std::string> writes() const override { return inner_.writes(); }
   bool should_run(const BufferStore& buffers) const override {
-    return buffers.get<int>("go") != 0;
+    return buffers.get(key("go")) != 0;
   }
   void run(BufferStore& buffers) override { inner_.run(buffers); }
 
@@ -496,40 +502,40 @@ TEST(Scheduler, SkippedStagesAndWhatTheySkipAreTheSameAtAnyThreadCount) {
         };
       };
       FnStage decide("decide", {}, {"go"},
-                     mark("decide", [go](BufferStore& s) { s.get<int>("go") = go; }));
+                     mark("decide", [go](BufferStore& s) { s.get(key("go")) = go; }));
       FnStage plan("plan", {}, {"plan"},
-                   mark("plan", [](BufferStore& s) { s.get<int>("plan") = 1; }));
+                   mark("plan", [](BufferStore& s) { s.get(key("plan")) = 1; }));
       GatedFnStage second("second", {"plan"}, {"plan", "extra"},
                           mark("second", [](BufferStore& s) {
-                            s.get<int>("plan") = 2;
-                            s.get<int>("extra") = 5;
+                            s.get(key("plan")) = 2;
+                            s.get(key("extra")) = 5;
                           }));
       FnStage use_extra("use_extra", {"extra"}, {"used"}, mark("use_extra", [](BufferStore& s) {
-                          s.get<int>("used") = s.get<int>("extra");
+                          s.get(key("used")) = s.get(key("extra"));
                         }));
       FnStage then("then", {"used"}, {"then"}, mark("then", [](BufferStore& s) {
-                     s.get<int>("then") = s.get<int>("used") + 1;
+                     s.get(key("then")) = s.get(key("used")) + 1;
                    }));
       FnStage use_plan("use_plan", {"plan"}, {"chosen"}, mark("use_plan", [](BufferStore& s) {
-                         s.get<int>("chosen") = 10 * s.get<int>("plan");
+                         s.get(key("chosen")) = 10 * s.get(key("plan"));
                        }));
       const StageGraph graph({&decide, &plan, &second, &use_extra, &then, &use_plan});
       BufferStore store;
       for (const char* name : {"go", "plan", "extra", "used", "then", "chosen"})
-        store.emplace<int>(name, -1);
+        store.emplace(key(name), -1);
       const RunResult result = Scheduler(Parallelism{threads}).run(graph, store);
       ASSERT_TRUE(result);
       if (go) {
         EXPECT_THAT(result.skipped, ElementsAre());
-        EXPECT_EQ(store.get<int>("chosen"), 20);
-        EXPECT_EQ(store.get<int>("then"), 6);
+        EXPECT_EQ(store.get(key("chosen")), 20);
+        EXPECT_EQ(store.get(key("then")), 6);
       } else {
         EXPECT_THAT(result.skipped, ElementsAre("second", "use_extra", "then"))
             << threads << " threads";
         EXPECT_THAT(ran, ElementsAre("decide", "plan", "use_plan"));  // std::set: sorted
-        EXPECT_EQ(store.get<int>("chosen"), 10);  // the plan as the first writer left it
-        EXPECT_EQ(store.get<int>("extra"), -1);   // as it was before the run
-        EXPECT_EQ(store.get<int>("then"), -1);
+        EXPECT_EQ(store.get(key("chosen")), 10);  // the plan as the first writer left it
+        EXPECT_EQ(store.get(key("extra")), -1);   // as it was before the run
+        EXPECT_EQ(store.get(key("then")), -1);
       }
       EXPECT_EQ(result.timings.size() + result.skipped.size(), graph.size());
       EXPECT_TRUE(result.not_run.empty());
@@ -545,32 +551,32 @@ class JoinStage final : public Stage {
   std::vector<std::string> optional_reads() const override { return {"first", "second"}; }
   std::vector<std::string> writes() const override { return {"joined"}; }
   void run(BufferStore& s) override {
-    s.get<int>("joined") = s.get<int>("go") ? s.get<int>("second") : s.get<int>("first");
+    s.get(key("joined")) = s.get(key("go")) ? s.get(key("second")) : s.get(key("first"));
   }
 };
 
 TEST(Scheduler, AnOptionalReadOfAnUnproducedBufferDoesNotSkip) {
   for (int threads : {1, 2}) {
     for (int go : {0, 1}) {
-      FnStage decide("decide", {}, {"go"}, [go](BufferStore& s) { s.get<int>("go") = go; });
+      FnStage decide("decide", {}, {"go"}, [go](BufferStore& s) { s.get(key("go")) = go; });
       GatedFnStage second("second_branch", {}, {"second"},
-                          [](BufferStore& s) { s.get<int>("second") = 2; });
+                          [](BufferStore& s) { s.get(key("second")) = 2; });
       // The first branch runs only when the second does not.
       class NotGo final : public Stage {
        public:
         std::string name() const override { return "first_branch"; }
         std::vector<std::string> reads() const override { return {"go"}; }
         std::vector<std::string> writes() const override { return {"first"}; }
-        bool should_run(const BufferStore& s) const override { return s.get<int>("go") == 0; }
-        void run(BufferStore& s) override { s.get<int>("first") = 1; }
+        bool should_run(const BufferStore& s) const override { return s.get(key("go")) == 0; }
+        void run(BufferStore& s) override { s.get(key("first")) = 1; }
       } first;
       JoinStage join;
       const StageGraph graph({&decide, &first, &second, &join});
       BufferStore store;
-      for (const char* name : {"go", "first", "second", "joined"}) store.emplace<int>(name, -1);
+      for (const char* name : {"go", "first", "second", "joined"}) store.emplace(key(name), -1);
       const RunResult result = Scheduler(Parallelism{threads}).run(graph, store);
       EXPECT_THAT(result.skipped, ElementsAre(go ? "first_branch" : "second_branch"));
-      EXPECT_EQ(store.get<int>("joined"), go ? 2 : 1);
+      EXPECT_EQ(store.get(key("joined")), go ? 2 : 1);
     }
   }
 }
@@ -580,7 +586,7 @@ TEST(Scheduler, MissingBufferIsRefusedBeforeAnyStageRuns) {
   FnStage a("a", {"scan"}, {"model"}, [&](BufferStore&) { ran = true; });
   const StageGraph graph({&a}, {"scan"});
   BufferStore store;
-  store.emplace<int>("scan", 0);
+  store.emplace(key("scan"), 0);
   Scheduler scheduler;
   try {
     scheduler.run(graph, store);

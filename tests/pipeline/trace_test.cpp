@@ -166,7 +166,7 @@ TEST(TraceTest, ConcurrentStagesOnTheirOwnTracksInsideTheirIterations) {
   FnStage bottom("bottom", {"l", "r"}, {"y"});
   const StageGraph graph({&top, &left, &right, &bottom});
   BufferStore buffers;
-  for (const char* b : {"x", "l", "r", "y"}) buffers.emplace<int>(b, 0);
+  for (const char* b : {"x", "l", "r", "y"}) buffers.emplace(BufferKey<int>{b}, 0);
   Scheduler scheduler(Parallelism{2});
   TraceRecorder trace;
   std::map<std::string, double> stage_ms;

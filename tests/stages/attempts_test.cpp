@@ -12,6 +12,7 @@
 
 #include "schemas/dataset.h"
 #include "schemas/scan.h"
+#include "stages/buffer_keys.h"
 #include "stages/planning_buffers.h"
 
 namespace insitu {
@@ -100,43 +101,43 @@ TEST(ActiveTargets, KeepsThoseWithFewerAttemptsInOrder) {
 class AttemptsStageTest : public ::testing::Test {
  protected:
   AttemptsStageTest() {
-    Scan& scan = buffers_.emplace<Scan>("taken");
+    Scan& scan = buffers_.emplace(buffer::kTaken);
     scan.index = 5;
     scan.X_WS = Pose::Identity();
-    buffers_.emplace<ScanOrigin>("scan_origin");
-    buffers_.emplace<TargetSet>("targets") = make_targets(cases());
-    buffers_.emplace<VisitedViews>("visited_views").flat_indices = {3, 9};
-    buffers_.emplace<TargetSet>("active_targets");
+    buffers_.emplace(buffer::kScanOrigin);
+    buffers_.emplace(buffer::kTargets) = make_targets(cases());
+    buffers_.emplace(buffer::kVisitedViews).flat_indices = {3, 9};
+    buffers_.emplace(buffer::kActiveTargets);
   }
   BufferStore buffers_;
   AttemptsStage stage_{scanner(), AttemptsConfig{.max_attempts = 1, .view_space_size = 100}};
 };
 
 TEST_F(AttemptsStageTest, AModelingScanCountsAndIsVisited) {
-  ScanOrigin& origin = buffers_.get<ScanOrigin>("scan_origin");
+  ScanOrigin& origin = buffers_.get(buffer::kScanOrigin);
   origin.kind = "modeling";
   origin.view_flat_index = 7;
   stage_.run(buffers_);
-  EXPECT_THAT(buffers_.get<TargetSet>("targets").attempts(),
+  EXPECT_THAT(buffers_.get(buffer::kTargets).attempts(),
               ElementsAre(1, 0, 0, 1, 0, 0, 0, 1, 0, 255));
-  EXPECT_THAT(buffers_.get<VisitedViews>("visited_views").flat_indices, ElementsAre(3, 7, 9));
+  EXPECT_THAT(buffers_.get(buffer::kVisitedViews).flat_indices, ElementsAre(3, 7, 9));
   // max_attempts 1: the four counted ones are given up.
-  EXPECT_EQ(buffers_.get<TargetSet>("active_targets").size(), 6u);
+  EXPECT_EQ(buffers_.get(buffer::kActiveTargets).size(), 6u);
 
   // A viewpoint index outside the view space is not this space's: not marked.
   origin.view_flat_index = 100;
   stage_.run(buffers_);
-  EXPECT_THAT(buffers_.get<VisitedViews>("visited_views").flat_indices, ElementsAre(3, 7, 9));
+  EXPECT_THAT(buffers_.get(buffer::kVisitedViews).flat_indices, ElementsAre(3, 7, 9));
 }
 
 TEST_F(AttemptsStageTest, OtherScansCountNothingButGatherTheActiveTargets) {
   for (const char* kind : {"initial", "exploration", ""}) {
-    buffers_.get<ScanOrigin>("scan_origin").kind = kind;
+    buffers_.get(buffer::kScanOrigin).kind = kind;
     stage_.run(buffers_);
-    EXPECT_THAT(buffers_.get<TargetSet>("targets").attempts(),
+    EXPECT_THAT(buffers_.get(buffer::kTargets).attempts(),
                 ElementsAre(0, 0, 0, 0, 0, 0, 0, 0, 0, 255));
-    EXPECT_THAT(buffers_.get<VisitedViews>("visited_views").flat_indices, ElementsAre(3, 9));
-    EXPECT_EQ(buffers_.get<TargetSet>("active_targets").size(), 9u);
+    EXPECT_THAT(buffers_.get(buffer::kVisitedViews).flat_indices, ElementsAre(3, 9));
+    EXPECT_EQ(buffers_.get(buffer::kActiveTargets).size(), 9u);
   }
 }
 

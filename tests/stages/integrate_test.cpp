@@ -15,6 +15,7 @@
 #include "kernels/kdtree.h"
 #include "pipeline/sim/sim_scanner.h"
 #include "pipeline/sim/world.h"
+#include "stages/buffer_keys.h"
 #include "stages/register.h"
 #include "tests/support/box_on_floor.h"
 
@@ -227,20 +228,20 @@ TEST(Integrate, RunUsesTheRegisteredPoseAndReindexesAForeignModel) {
   const Fixture& f = fixture();
   const Pose X_true = bf::view(f.box.center_W, 0.7, 120.0, 40.0);
   BufferStore buffers;
-  Scan& scan = buffers.emplace<Scan>("scan");
+  Scan& scan = buffers.emplace(buffer::kScan);
   scan.index = 0;
   scan.image = f.scan(X_true, 7);
   // The reported pose is 5 cm off; the registration holds the true one.
   scan.X_WS = X_true;
   scan.X_WS.translation() += Eigen::Vector3d(0.05, 0.0, 0.0);
-  buffers.emplace<ScanRegistration>("registration").X_WS = X_true;
-  buffers.emplace<PointSet>("model", 0, true, true);
+  buffers.emplace(buffer::kRegistration).X_WS = X_true;
+  buffers.emplace(buffer::kModel, 0, true, true);
   IntegrateStage stage(f.scene.scanner, f.scene.object_bbox);
   EXPECT_EQ(stage.name(), "integrate");
-  EXPECT_EQ(stage.reads(), (std::vector<std::string>{"scan", "registration", "model"}));
-  EXPECT_EQ(stage.writes(), (std::vector<std::string>{"model"}));
+  EXPECT_EQ(stage.reads(), buffer_names(buffer::kScan, buffer::kRegistration, buffer::kModel));
+  EXPECT_EQ(stage.writes(), buffer_names(buffer::kModel));
   stage.run(buffers);
-  const PointSet& model = buffers.get<PointSet>("model");
+  const PointSet& model = buffers.get(buffer::kModel);
   ASSERT_GT(model.size(), 3000u);
   for (std::size_t i = 0; i < model.size(); ++i)
     ASSERT_LT(bf::distance_to_box(f.box, model.xyz().col(static_cast<Eigen::Index>(i)).cast<double>()), kNoiseBoundM);
@@ -253,9 +254,9 @@ TEST(Integrate, RunUsesTheRegisteredPoseAndReindexesAForeignModel) {
   expect_no_duplicates(other, 0.002);
   // Without a registration buffer, scan.X_WS is used.
   IntegrateStageBuffers names;
-  names.registration.clear();
+  names.registration = {};
   IntegrateStage reported(f.scene.scanner, f.scene.object_bbox, {}, {}, names);
-  EXPECT_EQ(reported.reads(), (std::vector<std::string>{"scan", "model"}));
+  EXPECT_EQ(reported.reads(), buffer_names(buffer::kScan, buffer::kModel));
 }
 
 TEST(Integrate, RejectsAnImageOfTheWrongSize) {

@@ -19,6 +19,7 @@
 #include <octomap/OcTree.h>
 
 #include "kernels/self_filter.h"
+#include "stages/buffer_keys.h"
 #include "tests/support/analytic_scans.h"
 
 namespace insitu {
@@ -267,14 +268,14 @@ TEST(MapUpdate, RunReadsTheScanAndWritesTheMap) {
   const RobotConfig robot = test_robot();
   MapUpdateStage stage(scanner, robot);
   EXPECT_EQ(stage.name(), "map_update");
-  EXPECT_EQ(stage.reads(), std::vector<std::string>{"scan"});
-  EXPECT_EQ(stage.writes(), std::vector<std::string>{"map"});
+  EXPECT_EQ(stage.reads(), buffer_names(buffer::kScan));
+  EXPECT_EQ(stage.writes(), buffer_names(buffer::kMap));
   BufferStore buffers;
-  Scan& scan = buffers.emplace<Scan>("scan");
+  Scan& scan = buffers.emplace(buffer::kScan);
   scan.X_WS = analytic::look_at({0.8, 0.0, 1.0}, {0.0, 0.0, 0.4});
   scan.joint_rad = robot.home_rad;
   scan.image = analytic_image(analytic::chair_object(), scanner, scan.X_WS);
-  VoxelGrid& map = buffers.emplace<VoxelGrid>("map", kWorkspace, kResolution_m);
+  VoxelGrid& map = buffers.emplace(buffer::kMap, kWorkspace, kResolution_m);
   stage.run(buffers);
   EXPECT_GT(map.count(VoxelGrid::kFree), 10000u);
   EXPECT_GT(map.count(VoxelGrid::kOccupied), 500u);

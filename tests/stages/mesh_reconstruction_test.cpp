@@ -15,6 +15,7 @@
 #include "pipeline/sim/world.h"
 #include "schemas/pose.h"
 #include "schemas/scene.h"
+#include "stages/buffer_keys.h"
 #include "tests/support/heap_churn.h"
 
 namespace insitu {
@@ -326,17 +327,17 @@ TEST(MeshReconstruction, InvalidConfigNamesTheKey) {
 TEST(MeshStage, ReadsTheModelAndWritesTheMesh) {
   MeshStage stage;
   EXPECT_EQ(stage.name(), "mesh");
-  EXPECT_EQ(stage.reads(), std::vector<std::string>{"model"});
-  EXPECT_EQ(stage.writes(), std::vector<std::string>{"mesh"});
+  EXPECT_EQ(stage.reads(), buffer_names(buffer::kModel));
+  EXPECT_EQ(stage.writes(), buffer_names(buffer::kMesh));
   BufferStore buffers;
-  buffers.emplace<PointSet>("model");
-  buffers.emplace<MeshResult>("mesh");
+  buffers.emplace(buffer::kModel);
+  buffers.emplace(buffer::kMesh);
   stage.run(buffers);  // empty model
-  EXPECT_EQ(buffers.get<MeshResult>("mesh").status, MeshStatus::kTooFewPoints);
-  buffers.get<PointSet>("model") = sphere_points(5000, kSphereRadiusM, true, 9);
+  EXPECT_EQ(buffers.get(buffer::kMesh).status, MeshStatus::kTooFewPoints);
+  buffers.get(buffer::kModel) = sphere_points(5000, kSphereRadiusM, true, 9);
   stage.run(buffers);
-  EXPECT_EQ(buffers.get<MeshResult>("mesh").status, MeshStatus::kOk);
-  EXPECT_GT(buffers.get<MeshResult>("mesh").mesh.num_triangles(), 100);
+  EXPECT_EQ(buffers.get(buffer::kMesh).status, MeshStatus::kOk);
+  EXPECT_GT(buffers.get(buffer::kMesh).mesh.num_triangles(), 100);
 }
 
 }  // namespace

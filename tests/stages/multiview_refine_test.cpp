@@ -19,6 +19,7 @@
 #include "pipeline/sim/sim_scanner.h"
 #include "pipeline/sim/world.h"
 #include "schemas/scene.h"
+#include "stages/buffer_keys.h"
 #include "stages/ingest.h"
 #include "stages/integrate.h"
 #include "stages/multiview_refine.h"
@@ -83,11 +84,11 @@ std::vector<Pose> refine_views(const Scene& scene, const std::vector<SimView>& v
   const PoseSigma sigma{deg_to_rad(0.12), 0.0012};
   RefineStage stage(scene.scanner, MultiViewConfig{}, scene.object_bbox, sigma, parallelism);
   BufferStore buffers;
-  Scan& scan = buffers.emplace<Scan>("scan");
-  buffers.emplace<PointSet>("scan_points");
-  ScanRegistration& registration = buffers.emplace<ScanRegistration>("registration");
-  buffers.emplace<ScanRegistration>("refined");
-  const ScanPoses& poses = buffers.emplace<ScanPoses>("scan_poses");
+  Scan& scan = buffers.emplace(buffer::kScan);
+  buffers.emplace(buffer::kScanPoints);
+  ScanRegistration& registration = buffers.emplace(buffer::kRegistration);
+  buffers.emplace(buffer::kRefined);
+  const ScanPoses& poses = buffers.emplace(buffer::kScanPoses);
   IngestStage ingest(scene.scanner, scene.object_bbox);
   for (const SimView& v : views) {
     scan = v.scan;
@@ -179,11 +180,11 @@ TEST_F(MultiViewOnTable, SameResultAtAnyThreadCount) {
 TEST_F(MultiViewOnTable, ReintegrationEqualsIntegratingAtTheNewPoses) {
   const std::vector<SimView> v = views(0.0012, 0.12, 5);
   IntegrateStage stage(scene_->scanner, scene_->object_bbox, IntegrateConfig{}, Parallelism{2},
-                       IntegrateStageBuffers{.registration = "", .scan_poses = "scan_poses"});
+                       IntegrateStageBuffers{.registration = {}, .scan_poses = buffer::kScanPoses});
   BufferStore buffers;
-  Scan& scan = buffers.emplace<Scan>("scan");
-  ScanPoses& poses = buffers.emplace<ScanPoses>("scan_poses");
-  PointSet& model = buffers.emplace<PointSet>("model");
+  Scan& scan = buffers.emplace(buffer::kScan);
+  ScanPoses& poses = buffers.emplace(buffer::kScanPoses);
+  PointSet& model = buffers.emplace(buffer::kModel);
   for (int k = 0; k < 3; ++k) {  // three scans at their reported poses
     scan = v[static_cast<std::size_t>(k)].scan;
     stage.run(buffers);

@@ -18,6 +18,7 @@
 #include "pipeline/sim/sim_executor.h"
 #include "pipeline/sim/sim_scanner.h"
 #include "schemas/scene.h"
+#include "stages/buffer_keys.h"
 #include "stages/nbv.h"
 
 namespace insitu {
@@ -79,13 +80,15 @@ TEST(NbvStage, ChairBestViewpointSeesWhatItClaims) {
   // The NBV stage in a DAG of its own, on the perception's outputs.
   NbvStage nbv(scene.scanner, scene.object_bbox, NbvConfig{}, Parallelism{2});
   BufferStore buffers;
-  buffers.emplace<TargetSet>("targets") = perception.targets();
-  buffers.emplace<VoxelGrid>("map") = perception.map();
-  buffers.emplace<VisitedViews>("visited_views");
-  buffers.emplace<ViewCandidates>("views");
-  const StageGraph graph({&nbv}, {"targets", "map", "visited_views"});
+  buffers.emplace(buffer::kTargets) = perception.targets();
+  buffers.emplace(buffer::kMap) = perception.map();
+  buffers.emplace(buffer::kVisitedViews);
+  buffers.emplace(buffer::kViews);
+  const std::vector<std::string> inputs =
+      buffer_names(buffer::kTargets, buffer::kMap, buffer::kVisitedViews);
+  const StageGraph graph({&nbv}, {inputs.begin(), inputs.end()});
   Scheduler(Parallelism{2}).run(graph, buffers);
-  const ViewCandidates& views = buffers.get<ViewCandidates>("views");
+  const ViewCandidates& views = buffers.get(buffer::kViews);
   ASSERT_FALSE(views.views.empty());
   const Viewpoint& best = views.views.front();
   EXPECT_EQ(best.votes, views.best_votes);

@@ -7,6 +7,7 @@
 
 #include "kernels/normals.h"
 #include "schemas/scan.h"
+#include "stages/buffer_keys.h"
 #include "tests/support/analytic_scans.h"
 
 namespace insitu {
@@ -226,37 +227,37 @@ TEST(RegisterStage, CorrectsTheReportedPoseAndMovesThePoints) {
   std::mt19937_64 rng(9);
   const analytic::Object obj = analytic::chair_object(false);
   BufferStore buffers;
-  buffers.emplace<PointSet>("model", chair_model(obj, rng));
+  buffers.emplace(buffer::kModel, chair_model(obj, rng));
   const Pose X_WS_true = view_from(25.0, 30.0, 1.0);
   const analytic::Scan s = analytic::scan(obj, X_WS_true, kWidth, kWidth, kFovRad, kNoiseM, rng);
-  Scan& scan = buffers.emplace<Scan>("scan");
+  Scan& scan = buffers.emplace(buffer::kScan);
   scan.X_WS = analytic::perturbed_pose(X_WS_true, 0.02, deg_to_rad(3.0), rng);
-  PointSet& points = buffers.emplace<PointSet>("scan_points", static_cast<std::size_t>(s.p_W.cols()));
+  PointSet& points = buffers.emplace(buffer::kScanPoints, static_cast<std::size_t>(s.p_W.cols()));
   points.mutable_xyz() = seen_through(s.p_W, X_WS_true, scan.X_WS);
-  buffers.emplace<ScanRegistration>("registration");
-  buffers.emplace<PointSet>("registered_points");
+  buffers.emplace(buffer::kRegistration);
+  buffers.emplace(buffer::kRegisteredPoints);
 
   RegisterStage stage;
   EXPECT_EQ(stage.name(), "register");
-  EXPECT_EQ(stage.reads(), (std::vector<std::string>{"scan", "scan_points", "model"}));
-  EXPECT_EQ(stage.writes(), (std::vector<std::string>{"registration", "registered_points"}));
+  EXPECT_EQ(stage.reads(), buffer_names(buffer::kScan, buffer::kScanPoints, buffer::kModel));
+  EXPECT_EQ(stage.writes(), buffer_names(buffer::kRegistration, buffer::kRegisteredPoints));
   stage.run(buffers);
-  const ScanRegistration& out = buffers.get<ScanRegistration>("registration");
+  const ScanRegistration& out = buffers.get(buffer::kRegistration);
   ASSERT_EQ(out.result.status, RegisterStatus::kConverged);
   // The corrected scanner pose against the true one, and the moved points against the truth.
   const analytic::PoseError e = analytic::pose_error(out.X_WS, X_WS_true, Eigen::Vector3d(0, 0, 1.0));  // at the object, in S
   EXPECT_LE(e.translation_m, kMaxTranslationErrorM);
   EXPECT_LE(rad_to_deg(e.rotation_rad), kMaxRotationErrorDeg);
-  const PointSet& moved = buffers.get<PointSet>("registered_points");
+  const PointSet& moved = buffers.get(buffer::kRegisteredPoints);
   ASSERT_EQ(moved.size(), points.size());
   EXPECT_LT((moved.xyz() - s.p_W).colwise().norm().maxCoeff(), 2e-3);
 
   // An empty model (the first scan): nothing to register to, the reported pose is kept.
-  buffers.get<PointSet>("model").resize(0);
+  buffers.get(buffer::kModel).resize(0);
   stage.run(buffers);
   EXPECT_EQ(out.result.status, RegisterStatus::kTooLittleOverlap);
   EXPECT_TRUE(out.X_WS.isApprox(scan.X_WS));
-  EXPECT_EQ(buffers.get<PointSet>("registered_points").xyz(), points.xyz());
+  EXPECT_EQ(buffers.get(buffer::kRegisteredPoints).xyz(), points.xyz());
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "schemas/dataset.h"
+#include "stages/buffer_keys.h"
 #include "stages/next_view.h"
 
 namespace insitu {
@@ -49,18 +50,18 @@ struct Rig {
   explicit Rig(bool has_share = true, SecondTierConfig config = {}) {
     auto owned = std::make_unique<RecordingPlanner>(has_share);
     planner = owned.get();
-    nbv.emplace(std::move(owned), "active_targets");
+    nbv.emplace(std::move(owned), buffer::kActiveTargets);
     stage.emplace(*nbv, config);
-    buffers.emplace<Plan>("plan");
-    buffers.emplace<Plan>("exploration").detail = "no exploration view gains enough";
-    buffers.emplace<TargetSet>("targets", 1000);
-    buffers.emplace<TargetSet>("active_targets", 500);
-    buffers.emplace<ViewCandidates>("views");
-    buffers.emplace<SecondTier>("second_tier");
+    buffers.emplace(buffer::kPlan);
+    buffers.emplace(buffer::kExploration).detail = "no exploration view gains enough";
+    buffers.emplace(buffer::kTargets, 1000);
+    buffers.emplace(buffer::kActiveTargets, 500);
+    buffers.emplace(buffer::kViews);
+    buffers.emplace(buffer::kSecondTier);
   }
   const SecondTier& run() {
     stage->run(buffers);
-    return buffers.get<SecondTier>("second_tier");
+    return buffers.get(buffer::kSecondTier);
   }
   RecordingPlanner* planner = nullptr;
   std::optional<ViewPlannerStage> nbv;
@@ -70,14 +71,14 @@ struct Rig {
 
 TEST(SecondTier, RunsOnlyWhenTheFirstTierFoundNothing) {
   Rig rig;
-  rig.buffers.get<Plan>("plan").kind = PlanKind::kModeling;
+  rig.buffers.get(buffer::kPlan).kind = PlanKind::kModeling;
   EXPECT_FALSE(rig.run().active);
-  rig.buffers.get<Plan>("plan").kind = PlanKind::kNone;
-  rig.buffers.get<Plan>("exploration").kind = PlanKind::kExploration;
+  rig.buffers.get(buffer::kPlan).kind = PlanKind::kNone;
+  rig.buffers.get(buffer::kExploration).kind = PlanKind::kExploration;
   EXPECT_FALSE(rig.run().active);
   EXPECT_TRUE(rig.planner->asked.empty());
 
-  rig.buffers.get<Plan>("exploration").kind = PlanKind::kNone;
+  rig.buffers.get(buffer::kExploration).kind = PlanKind::kNone;
   const SecondTier& tier = rig.run();
   EXPECT_TRUE(tier.active);
   // 3% of all 1000 targets is 30, which is 6% of the 500 active ones: below 15%.
@@ -85,14 +86,14 @@ TEST(SecondTier, RunsOnlyWhenTheFirstTierFoundNothing) {
   EXPECT_EQ(rig.planner->asked_count, SecondTierConfig{}.max_candidates);
   EXPECT_EQ(tier.first_detail, "no exploration view gains enough");
   EXPECT_EQ(tier.all_targets, 1000u);
-  EXPECT_EQ(rig.buffers.get<ViewCandidates>("views").views.size(), 3u);  // reselected in place
+  EXPECT_EQ(rig.buffers.get(buffer::kViews).views.size(), 3u);  // reselected in place
 }
 
 TEST(SecondTier, NotWhenItsBarIsNoLowerThanTheFirstTiersOrOff) {
   Rig rig;
-  rig.buffers.get<TargetSet>("active_targets").resize(150);  // 30 of 150: 20%, above 15%
+  rig.buffers.get(buffer::kActiveTargets).resize(150);  // 30 of 150: 20%, above 15%
   EXPECT_FALSE(rig.run().active);
-  rig.buffers.get<TargetSet>("active_targets").resize(0);  // nothing active: share 1
+  rig.buffers.get(buffer::kActiveTargets).resize(0);  // nothing active: share 1
   EXPECT_FALSE(rig.run().active);
   EXPECT_TRUE(rig.planner->asked.empty());
   EXPECT_DOUBLE_EQ(rig.stage->share_of_active(1000, 0), 1.0);
@@ -109,13 +110,13 @@ TEST(SecondTier, NotWhenItsBarIsNoLowerThanTheFirstTiersOrOff) {
 
 struct JoinRig {
   JoinRig() {
-    buffers.emplace<IterationInput>("iteration").initial = false;
-    buffers.emplace<Plan>("plan");
-    buffers.emplace<Plan>("exploration");
-    buffers.emplace<SecondTier>("second_tier");
-    buffers.emplace<PlannedPath>("path");
-    buffers.emplace<ScanOrigin>("scan_origin");
-    buffers.emplace<NextView>("next_view");
+    buffers.emplace(buffer::kIteration).initial = false;
+    buffers.emplace(buffer::kPlan);
+    buffers.emplace(buffer::kExploration);
+    buffers.emplace(buffer::kSecondTier);
+    buffers.emplace(buffer::kPath);
+    buffers.emplace(buffer::kScanOrigin);
+    buffers.emplace(buffer::kNextView);
   }
   NextViewStage stage;
   BufferStore buffers;
@@ -123,58 +124,58 @@ struct JoinRig {
 
 TEST(NextView, TheInitialScanStaysWhereTheArmIs) {
   JoinRig rig;
-  rig.buffers.get<IterationInput>("iteration").initial = true;
-  rig.buffers.get<Plan>("plan").kind = PlanKind::kModeling;  // stale: not this iteration's
-  rig.buffers.get<PlannedPath>("path").waypoints_rad.resize(3);
+  rig.buffers.get(buffer::kIteration).initial = true;
+  rig.buffers.get(buffer::kPlan).kind = PlanKind::kModeling;  // stale: not this iteration's
+  rig.buffers.get(buffer::kPath).waypoints_rad.resize(3);
   rig.stage.run(rig.buffers);
-  EXPECT_TRUE(rig.buffers.get<NextView>("next_view").initial);
-  EXPECT_TRUE(rig.buffers.get<PlannedPath>("path").waypoints_rad.empty());
-  EXPECT_FALSE(rig.buffers.get<PlannedPath>("path").stop);
-  EXPECT_EQ(rig.buffers.get<ScanOrigin>("scan_origin").kind, "initial");
-  EXPECT_FALSE(rig.buffers.get<ScanOrigin>("scan_origin").view_flat_index);
+  EXPECT_TRUE(rig.buffers.get(buffer::kNextView).initial);
+  EXPECT_TRUE(rig.buffers.get(buffer::kPath).waypoints_rad.empty());
+  EXPECT_FALSE(rig.buffers.get(buffer::kPath).stop);
+  EXPECT_EQ(rig.buffers.get(buffer::kScanOrigin).kind, "initial");
+  EXPECT_FALSE(rig.buffers.get(buffer::kScanOrigin).view_flat_index);
 }
 
 TEST(NextView, ModelingBeforeExplorationBeforeNothing) {
   JoinRig rig;
-  Plan& modeling = rig.buffers.get<Plan>("plan");
-  Plan& exploration = rig.buffers.get<Plan>("exploration");
+  Plan& modeling = rig.buffers.get(buffer::kPlan);
+  Plan& exploration = rig.buffers.get(buffer::kExploration);
   modeling.kind = PlanKind::kModeling;
   modeling.path_rad.resize(4);
   modeling.flat_index = 1234;
   exploration.kind = PlanKind::kExploration;
   rig.stage.run(rig.buffers);
-  EXPECT_EQ(rig.buffers.get<NextView>("next_view").plan.kind, PlanKind::kModeling);
-  EXPECT_EQ(rig.buffers.get<PlannedPath>("path").waypoints_rad.size(), 4u);
-  EXPECT_EQ(rig.buffers.get<ScanOrigin>("scan_origin").kind, "modeling");
-  EXPECT_EQ(rig.buffers.get<ScanOrigin>("scan_origin").view_flat_index, 1234u);
+  EXPECT_EQ(rig.buffers.get(buffer::kNextView).plan.kind, PlanKind::kModeling);
+  EXPECT_EQ(rig.buffers.get(buffer::kPath).waypoints_rad.size(), 4u);
+  EXPECT_EQ(rig.buffers.get(buffer::kScanOrigin).kind, "modeling");
+  EXPECT_EQ(rig.buffers.get(buffer::kScanOrigin).view_flat_index, 1234u);
 
   modeling.kind = PlanKind::kNone;
   exploration.path_rad.resize(2);
   rig.stage.run(rig.buffers);
-  EXPECT_EQ(rig.buffers.get<NextView>("next_view").plan.kind, PlanKind::kExploration);
-  EXPECT_EQ(rig.buffers.get<PlannedPath>("path").waypoints_rad.size(), 2u);
-  EXPECT_EQ(rig.buffers.get<ScanOrigin>("scan_origin").kind, "exploration");
-  EXPECT_FALSE(rig.buffers.get<ScanOrigin>("scan_origin").view_flat_index);
+  EXPECT_EQ(rig.buffers.get(buffer::kNextView).plan.kind, PlanKind::kExploration);
+  EXPECT_EQ(rig.buffers.get(buffer::kPath).waypoints_rad.size(), 2u);
+  EXPECT_EQ(rig.buffers.get(buffer::kScanOrigin).kind, "exploration");
+  EXPECT_FALSE(rig.buffers.get(buffer::kScanOrigin).view_flat_index);
 
   exploration.kind = PlanKind::kNone;
   exploration.path_rad.clear();
   exploration.detail = "no reachable exploration view";
   rig.stage.run(rig.buffers);
-  EXPECT_EQ(rig.buffers.get<NextView>("next_view").plan.kind, PlanKind::kNone);
-  EXPECT_TRUE(rig.buffers.get<PlannedPath>("path").stop);
-  EXPECT_EQ(rig.buffers.get<NextView>("next_view").plan.detail, "no reachable exploration view");
+  EXPECT_EQ(rig.buffers.get(buffer::kNextView).plan.kind, PlanKind::kNone);
+  EXPECT_TRUE(rig.buffers.get(buffer::kPath).stop);
+  EXPECT_EQ(rig.buffers.get(buffer::kNextView).plan.detail, "no reachable exploration view");
 }
 
 TEST(NextView, SaysWhyNeitherTierFoundAView) {
   JoinRig rig;
-  rig.buffers.get<Plan>("plan").detail = "no second-tier view is reachable";
-  SecondTier& tier = rig.buffers.get<SecondTier>("second_tier");
+  rig.buffers.get(buffer::kPlan).detail = "no second-tier view is reachable";
+  SecondTier& tier = rig.buffers.get(buffer::kSecondTier);
   tier.active = true;
   tier.first_detail = "no reachable exploration view";
   tier.all_targets = 1000;
   tier.min_fraction = 0.03;
   rig.stage.run(rig.buffers);
-  const NextView& next = rig.buffers.get<NextView>("next_view");
+  const NextView& next = rig.buffers.get(buffer::kNextView);
   EXPECT_TRUE(next.second_tier);
   EXPECT_EQ(next.plan.detail,
             "no reachable exploration view; nor with the viewpoints that see more than 3.0% of "

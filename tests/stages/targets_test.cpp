@@ -17,6 +17,7 @@
 // angle nothing in the scan reveals; the occlusion surface is the nearest orientation the face can
 // have, and the normal of the analytic occlusion plane is what the estimate must match there.
 
+#include "stages/buffer_keys.h"
 #include "stages/targets.h"
 
 #include <algorithm>
@@ -382,22 +383,22 @@ TEST(TargetStage, RunReadsTheRegisteredScanAndTheModelAndWritesTheTargets) {
   const Rig rig(bf::make_scene(box));
   const Pose X_true = bf::view(box.center_W, 0.7, 45, 35);
   BufferStore buffers;
-  Scan& scan = buffers.emplace<Scan>("scan");
+  Scan& scan = buffers.emplace(buffer::kScan);
   scan.index = 4;
   scan.image = rig.scan(X_true, 41);
   scan.X_WS = X_true;
   scan.X_WS.translation() += Eigen::Vector3d(0.0, 0.04, 0.0);  // the reported pose is off
-  buffers.emplace<ScanRegistration>("registration").X_WS = X_true;
-  PointSet& model = buffers.emplace<PointSet>("model", 0, true, true);
+  buffers.emplace(buffer::kRegistration).X_WS = X_true;
+  PointSet& model = buffers.emplace(buffer::kModel, 0, true, true);
   IntegrateStage(rig.scene.scanner, rig.scene.object_bbox).integrate(scan.image, X_true, model);
-  buffers.emplace<TargetSet>("targets");
+  buffers.emplace(buffer::kTargets);
   TargetStage stage(rig.scene.scanner, rig.scene.object_bbox);
   EXPECT_EQ(stage.name(), "targets");
   EXPECT_EQ(stage.reads(),
-            (std::vector<std::string>{"scan", "registration", "model", "targets"}));
-  EXPECT_EQ(stage.writes(), (std::vector<std::string>{"targets"}));
+            buffer_names(buffer::kScan, buffer::kRegistration, buffer::kModel, buffer::kTargets));
+  EXPECT_EQ(stage.writes(), buffer_names(buffer::kTargets));
   stage.run(buffers);
-  const TargetSet& targets = buffers.get<TargetSet>("targets");
+  const TargetSet& targets = buffers.get(buffer::kTargets);
   ASSERT_GT(targets.size(), 100u);
   EXPECT_EQ(targets.scan_index()[0], 4);
   const std::vector<bf::Silhouette> silhouettes = bf::silhouettes(box, X_true.translation());
