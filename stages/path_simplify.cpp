@@ -171,14 +171,14 @@ SimplifyResult simplify_path(const std::vector<JointVector>& path_rad, const Rob
 }
 
 bool PathSimplifyStage::should_run(const BufferStore& buffers) const {
-  const PlannedPath& path = buffers.get<PlannedPath>("path");
+  const PlannedPath& path = buffers.get(buffer::kPath);
   return config_.enabled && !path.stop && path.waypoints_rad.size() >= 3 &&
-         buffers.get<Roadmap>("roadmap").oracle != nullptr;
+         buffers.get(buffer::kRoadmap).oracle != nullptr;
 }
 
 void PathSimplifyStage::run(BufferStore& buffers) {
-  PlannedPath& path = buffers.get<PlannedPath>("path");
-  const Roadmap& roadmap = buffers.get<Roadmap>("roadmap");
+  PlannedPath& path = buffers.get(buffer::kPath);
+  const Roadmap& roadmap = buffers.get(buffer::kRoadmap);
   SimplifyResult r = simplify_path(path.waypoints_rad, robot_, *roadmap.oracle,
                                    roadmap.prm->config().max_step_rad, config_.seed);
   path.waypoints_rad = std::move(r.path_rad);

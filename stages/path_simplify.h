@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "stages/buffer_keys.h"
 #include "stages/executor_stages.h"
 #include "stages/planning_buffers.h"
 #include "stages/stage.h"
@@ -60,8 +61,10 @@ class PathSimplifyStage final : public Stage {
   PathSimplifyStage(const RobotConfig& robot, PathSimplifyConfig config)
       : robot_(robot), config_(config) {}
   std::string name() const override { return stage_name::kSimplify; }
-  std::vector<std::string> reads() const override { return {"path", "roadmap"}; }
-  std::vector<std::string> writes() const override { return {"path"}; }
+  std::vector<std::string> reads() const override {
+    return buffer_names(buffer::kPath, buffer::kRoadmap);
+  }
+  std::vector<std::string> writes() const override { return buffer_names(buffer::kPath); }
   /// Not with simplification off, and not for a path with nothing to shorten (fewer than three
   /// waypoints, or none at all: the initial iteration, or no view left).
   bool should_run(const BufferStore& buffers) const override;
