@@ -197,20 +197,20 @@ std::string missing_text(std::size_t missing_runs) {
 
 // The columns of a scene's table; wall-time figures (compute) last.
 constexpr const char* kTableColumns[] = {
-    "planner", "runs", "scans to 80%", "scans to 90%", "scans to 95%", "robot time to 80%, s",
-    "robot time to 90%, s", "robot time to 95%, s", "final coverage", "scans", "termination",
-    "path length, rad", "compute per iteration, ms"};
+    "planner", "runs", "scans to 80%", "scans to 90%", "scans to 95%", "final coverage", "scans",
+    "termination", "path length, rad", "robot time to 80%, s", "robot time to 90%, s",
+    "robot time to 95%, s", "compute per iteration, ms"};
 
 std::vector<std::string> table_cells(const GroupFigures& g) {
   std::vector<std::string> cells{g.planner, std::to_string(g.runs)};
   for (int l = 0; l < 3; ++l) cells.push_back(scans_to_text(g.scans_to[l], g.runs));
+  cells.insert(cells.end(), {spread_text(g.final_coverage, 3), spread_text(g.scans, 1),
+                             terminations_text(g.terminations), spread_text(g.path_length_rad, 1)});
   for (int l = 0; l < 3; ++l)
     cells.push_back(g.robot_s_to[l].n == 0 && g.scans_to[l].n > 0
                         ? std::string("not timed")
                         : scans_to_text(g.robot_s_to[l], g.runs));
-  cells.insert(cells.end(), {spread_text(g.final_coverage, 3), spread_text(g.scans, 1),
-                             terminations_text(g.terminations), spread_text(g.path_length_rad, 1),
-                             spread_text(g.compute_median_ms, 0)});
+  cells.push_back(spread_text(g.compute_median_ms, 0));
   return cells;
 }
 
@@ -270,11 +270,10 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
         << "_max";
   csv << ",final_coverage_mean,final_coverage_min,final_coverage_max,scans_mean,scans_min,"
          "scans_max,complete,no_progress,max_scans,path_length_rad_mean,path_length_rad_min,"
-         "path_length_rad_max,compute_median_ms_mean,compute_median_ms_min,"
-         "compute_median_ms_max";
+         "path_length_rad_max";
   for (const char* l : kLevelNames)
     csv << ",robot_s_to_" << l << "_mean,robot_s_to_" << l << "_min,robot_s_to_" << l << "_max";
-  csv << "\n";
+  csv << ",compute_median_ms_mean,compute_median_ms_min,compute_median_ms_max\n";
   auto spread = [](const Spread& s, int digits) {
     return fixed(s.mean, digits) + "," + fixed(s.min, digits) + "," + fixed(s.max, digits);
   };
@@ -289,10 +288,10 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
           << (g.scans_to[l].n ? spread(g.scans_to[l], 2) : std::string(",,"));
     csv << "," << spread(g.final_coverage, 4) << "," << spread(g.scans, 2) << ","
         << count("complete") << "," << count("no_progress") << "," << count("max_scans") << ","
-        << spread(g.path_length_rad, 3) << "," << spread(g.compute_median_ms, 1);
+        << spread(g.path_length_rad, 3);
     for (int l = 0; l < 3; ++l)
       csv << "," << (g.robot_s_to[l].n ? spread(g.robot_s_to[l], 1) : std::string(",,"));
-    csv << "\n";
+    csv << "," << spread(g.compute_median_ms, 1) << "\n";
   }
   return csv.str();
 }
@@ -300,15 +299,14 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
 std::string runs_csv(const std::vector<RunFigures>& runs) {
   std::ostringstream csv;
   csv << "scene,planner,seed,scans,termination,scans_to_80,scans_to_90,scans_to_95,"
-         "final_coverage,path_length_rad,compute_median_ms,wall_s,robot_s_to_80,robot_s_to_90,"
-         "robot_s_to_95\n";
+         "final_coverage,path_length_rad,robot_s_to_80,robot_s_to_90,robot_s_to_95,"
+         "compute_median_ms,wall_s\n";
   for (const RunFigures& r : runs) {
     csv << r.scene << "," << r.planner << "," << r.seed << "," << r.scans << "," << r.termination;
     for (int l = 0; l < 3; ++l) csv << "," << (r.scans_to[l] ? std::to_string(*r.scans_to[l]) : "");
-    csv << "," << fixed(r.final_coverage, 4) << "," << fixed(r.path_length_rad, 3) << ","
-        << fixed(r.compute_median_ms, 1) << "," << fixed(r.wall_s, 1);
+    csv << "," << fixed(r.final_coverage, 4) << "," << fixed(r.path_length_rad, 3);
     for (int l = 0; l < 3; ++l) csv << "," << (r.robot_s_to[l] ? fixed(*r.robot_s_to[l], 1) : "");
-    csv << "\n";
+    csv << "," << fixed(r.compute_median_ms, 1) << "," << fixed(r.wall_s, 1) << "\n";
   }
   return csv.str();
 }

@@ -126,7 +126,9 @@ MotionResult SimExecutor::move(const JointTrajectory& trajectory) {
     for (int s = 1; s <= steps; ++s) {
       JointVector q;
       const double t = static_cast<double>(s) / steps;
-      for (int j = 0; j < 6; ++j) q[j] = from[j] + t * (to[j] - from[j]);
+      // The last step ends on the waypoint itself, not on from + (to - from), which rounding
+      // may put a bit off it: an arm that reaches a waypoint is at the commanded angles.
+      for (int j = 0; j < 6; ++j) q[j] = s == steps ? to[j] : from[j] + t * (to[j] - from[j]);
       if (!check(q)) {
         result.duration_s += segment_time_s(from, true_rad_, limits);
         result.status = MotionResult::Status::kFailed;
