@@ -28,7 +28,8 @@ ScanLoop::ScanLoop(const Scene& scene, Executor& executor, DatasetWriter& datase
       scan_(executor, config.first_index, config.tolerance_rad, dataset.dataset().range_scale_m),
       record_(dataset),
       attempts_(scene.scanner, AttemptsConfig{.max_attempts = config.planning.max_attempts,
-                                              .view_space_size = planning_.view_space().size()}),
+                                              .view_space_size = planning_.view_space().size(),
+                                              .object_bbox = scene.object_bbox}),
       scheduler_(config.serial_stages ? Parallelism{1} : parallelism) {
   planning_.emplace_buffers(buffers_);
   buffers_.emplace(buffer::kMotion);

@@ -6,10 +6,18 @@
 /// is not offered again. Then the targets still worth planning for are gathered for the next
 /// iteration's view planners.
 ///
+/// While no point of the object has been seen (the model is empty: the home scan missed the
+/// object box, or saw only its surroundings), there is no target patch, and the paper's loop
+/// has nothing to plan for. The object box itself then gives the targets: points on its six
+/// faces with outward normals (box_face_targets()), so the modeling planner turns the scanner
+/// to the box, and the exploration planner explores toward views of it, until the object is
+/// seen and its own targets take over. They are made anew after every scan (no attempts are
+/// kept: each view is visited once, so the box's views run out if the object stays hidden).
+///
 /// @stage attempts
 ///   reads:  taken (Scan: as the executor gave it; the reported pose X_WS, the scan's index),
 ///           scan_origin (ScanOrigin: the kind, and the modeling viewpoint's flat index),
-///           targets (TargetSet), visited_views (VisitedViews)
+///           targets (TargetSet), visited_views (VisitedViews), model (PointSet: empty or not)
 ///   writes: targets (attempts, in place), visited_views (in place),
 ///           active_targets (TargetSet: the targets with fewer than max_attempts attempts)
 
@@ -33,7 +41,16 @@ struct AttemptsConfig {
   /// The view space's size (ViewSpace::size()): a recorded viewpoint index at or beyond it is
   /// not one of this space's and is not marked visited.
   std::size_t view_space_size = 0;
+  /// The object box whose faces give the targets while nothing of the object is seen.
+  Aabb object_bbox;
+  /// Their spacing on each face, metres (at least 2 and at most 16 per side).
+  double box_target_spacing_m = 0.05;
 };
+
+/// Targets on the six faces of `box`, normals outward: on each face a grid of n x m points at
+/// the centres of equal cells, n and m the face's sides over spacing_m rounded up, within
+/// [2, 16]. Their scan_index is -1 (no scan made them), kind kNear, weight 1, no PCA normal.
+TargetSet box_face_targets(const Aabb& box, double spacing_m);
 
 /// Adds one attempt (saturating at 255) to every target of `targets` that lies in the field of
 /// view of a scanner at X_WS (world frame) and could be seen from there: in its cone of apex
@@ -54,7 +71,7 @@ class AttemptsStage final : public Stage {
   std::string name() const override { return stage_name::kAttempts; }
   std::vector<std::string> reads() const override {
     return buffer_names(buffer::kTaken, buffer::kScanOrigin, buffer::kTargets,
-                        buffer::kVisitedViews);
+                        buffer::kVisitedViews, buffer::kModel);
   }
   std::vector<std::string> writes() const override {
     return buffer_names(buffer::kTargets, buffer::kVisitedViews, buffer::kActiveTargets);

@@ -308,6 +308,35 @@ TEST(ScanLoop, SimplifiedPathsAreShorterAndChangeNoScan) {
   EXPECT_LT(reports[0]["totals"]["motion_s"].get<double>(), reports[1]["totals"]["motion_s"].get<double>());
 }
 
+// A home that does not look at the object box: the mug's with the base turned half a turn.
+// Before the box's faces gave the first targets (stages/attempts.h), the run ended after the
+// initial scan with nothing modelled; now it turns to the box, explores toward it and models
+// the mug.
+TEST(ScanLoop, AHomeThatMissesTheBoxStillFindsTheObject) {
+  nlohmann::json scene = read_json(scene_file("mug"));
+  scene["robot"]["home_deg"][0] = scene["robot"]["home_deg"][0].get<double>() - 180.0;
+  for (auto& object : scene["objects"])
+    if (object.contains("mesh"))
+      object["mesh"]["file"] = std::string(INSITU_DATASETS_DIR) + "/scenes/" +
+                               object["mesh"]["file"].get<std::string>();
+  const fs::path out = fresh_dir("home_away");
+  fs::create_directories(out);
+  const fs::path file = out / "mug_away.json";
+  std::ofstream(file) << scene.dump(1);
+  ScanOptions options;
+  options.scene_file = file.string();
+  options.out_dir = out / "run";
+  options.max_scans = 10;
+  options.quiet = true;
+  const RunReport report = run_scan(options);
+  EXPECT_EQ(report.safety.collisions, 0);
+  ASSERT_TRUE(report.scans.front().coverage.has_value());
+  EXPECT_EQ(*report.scans.front().coverage, 0.0) << "the home scan should miss the mug";
+  EXPECT_EQ(report.termination, Termination::kMaxScans) << report.termination_detail;
+  EXPECT_GT(report.scans.back().model_points, 0);
+  EXPECT_GT(*report.scans.back().coverage, 0.3);
+}
+
 TEST(ScanLoop, ExternalExecutorDrivesTheLoop) {
   const fs::path out = fresh_dir("external");
   const std::string driver = std::string(INSITU_BINARY) + " sim-driver " + scene_file("mug") + " --seed 1";

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "schemas/dataset.h"
+#include "schemas/point_set.h"
 #include "schemas/scan.h"
 #include "stages/buffer_keys.h"
 #include "stages/planning_buffers.h"
@@ -98,6 +99,41 @@ TEST(ActiveTargets, KeepsThoseWithFewerAttemptsInOrder) {
   EXPECT_EQ(active.position_W().col(2), placed[3].position_W);
 }
 
+// The box's faces, counted and placed by hand: a 0.3 x 0.1 x 0.02 m box at 0.1 m spacing has
+// sides of 3, 2 (at least 2) and 2 (at least 2) points: 2 x (2*2 + 2*3 + 3*2) = 32 targets, each
+// on its face, with the face's outward normal, inside the face's rectangle.
+TEST(BoxFaceTargets, OnEveryFaceFacingOut) {
+  Aabb box;
+  box.min = {1.0, -0.05, 0.2};
+  box.max = {1.3, 0.05, 0.22};
+  const TargetSet t = box_face_targets(box, 0.1);
+  ASSERT_EQ(t.size(), 32u);
+  int per_normal[6] = {0, 0, 0, 0, 0, 0};
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const Eigen::Vector3d p = t.position_W().col(static_cast<Eigen::Index>(i)).cast<double>();
+    const Eigen::Vector3d n = t.normal_W().col(static_cast<Eigen::Index>(i)).cast<double>();
+    int axis = -1;
+    for (int a = 0; a < 3; ++a)
+      if (std::abs(n[a]) == 1.0) axis = a;
+    ASSERT_GE(axis, 0) << "normal " << n.transpose();
+    EXPECT_NEAR(n.norm(), 1.0, 1e-12);
+    // On the face the normal points out of, strictly inside its rectangle.
+    EXPECT_NEAR(p[axis], n[axis] > 0 ? box.max[axis] : box.min[axis], 1e-6);
+    for (int a = 0; a < 3; ++a)
+      if (a != axis) {
+        EXPECT_GT(p[a], box.min[a]);
+        EXPECT_LT(p[a], box.max[a]);
+      }
+    ++per_normal[2 * axis + (n[axis] > 0)];
+    EXPECT_EQ(t.scan_index()[i], -1);
+    EXPECT_EQ(t.attempts()[i], 0);
+  }
+  // +-x faces: 2 (y) x 2 (z); +-y: 2 (z) x 3 (x); +-z: 3 (x) x 2 (y).
+  EXPECT_THAT(per_normal, ElementsAre(4, 4, 6, 6, 6, 6));
+  // Sides are capped at 16 points.
+  EXPECT_EQ(box_face_targets(box, 0.001).size(), 2u * (16 * 16 + 16 * 16 + 16 * 16));
+}
+
 class AttemptsStageTest : public ::testing::Test {
  protected:
   AttemptsStageTest() {
@@ -108,6 +144,7 @@ class AttemptsStageTest : public ::testing::Test {
     buffers_.emplace(buffer::kTargets) = make_targets(cases());
     buffers_.emplace(buffer::kVisitedViews).flat_indices = {3, 9};
     buffers_.emplace(buffer::kActiveTargets);
+    buffers_.emplace(buffer::kModel).resize(1);  // something of the object has been seen
   }
   BufferStore buffers_;
   AttemptsStage stage_{scanner(), AttemptsConfig{.max_attempts = 1, .view_space_size = 100}};
@@ -139,6 +176,15 @@ TEST_F(AttemptsStageTest, OtherScansCountNothingButGatherTheActiveTargets) {
     EXPECT_THAT(buffers_.get(buffer::kVisitedViews).flat_indices, ElementsAre(3, 9));
     EXPECT_EQ(buffers_.get(buffer::kActiveTargets).size(), 9u);
   }
+}
+
+// Nothing of the object seen (an empty model): the active targets are the box's faces, even
+// with target patches left over.
+TEST_F(AttemptsStageTest, AnEmptyModelPlansForTheBoxFaces) {
+  buffers_.get(buffer::kModel).resize(0);
+  stage_.run(buffers_);
+  const TargetSet& active = buffers_.get(buffer::kActiveTargets);
+  EXPECT_EQ(active.size(), box_face_targets(Aabb{}, 0.05).size());
 }
 
 }  // namespace
