@@ -253,7 +253,7 @@ TEST_F(CompareCli, MergeBuildsTheTablesFromRunFolders) {
   // torabi before random: the registry's order.
   EXPECT_LT(md.find("| torabi |"), md.find("| random |"));
   const std::string runs = read_file(out / "runs.csv");
-  EXPECT_NE(runs.find("mug,torabi,2,4,max_scans,2,3,,0.9400,5.000,120.0,12.5"), std::string::npos) << runs;
+  EXPECT_NE(runs.find("mug,torabi,2,4,max_scans,2,3,,0.9400,5.000,,,,120.0,12.5"), std::string::npos) << runs;
   EXPECT_TRUE(fs::exists(out / "compare.csv"));
   // The page: compare.md's table and the scene's coverage plot, a line per planner; the dots
   // hold the mean over the seeds after each scan (a run that ended counts with its last value).
