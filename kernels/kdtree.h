@@ -24,7 +24,8 @@ class KdTree {
  public:
   /// Index value meaning "no point" (nothing within the maximum distance).
   static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
-  static constexpr int kDefaultLeafSize = 32;  // measured best for 2-4 cm radius searches on scans
+  /// Points per leaf: chosen for radius searches of 2-4 cm on range scans (bench/register_bench).
+  static constexpr int kDefaultLeafSize = 32;
 
   KdTree() = default;
 

@@ -54,8 +54,8 @@ void set_up_segments(const OccluderBricks& sc, bool unknown_occludes, std::size_
                      Segments& g);
 
 // clear[c] = whether segment c of the `count` in g is clear (kClear, or kWalk and
-// segment_clear()). One call per position: the walk inlined into the position loop measured
-// ~10% slower (register pressure).
+// segment_clear()). One call per position: inlining the walk into the position loop was slower
+// (register pressure; bench/nbv_bench).
 void walk_segments(const OccluderBricks& sc, const Segments& g, std::size_t count,
                    std::uint8_t* clear);
 

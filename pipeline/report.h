@@ -67,6 +67,9 @@ struct ScanRecord {
   /// view's score instead of view_votes.
   std::optional<double> view_gain;
   std::optional<double> exploration_gain;
+  /// Why this view was chosen, in words (the planner's sentence; empty for the initial scan and
+  /// for a replayed one).
+  std::string why;
   std::map<std::string, double> stage_ms;  ///< contract §4 stage names
 };
 

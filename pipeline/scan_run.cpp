@@ -422,6 +422,7 @@ bool ScanRun::next() {
   } else {
     entry.exploration_gain = next.plan.gain;
   }
+  entry.why = next.plan.detail;
   // The robot now stands on the goal node (within its joint noise).
   robot_.node = next.plan.goal_node;
   report_.compute_ms.push_back(compute_wall_ms(run));

@@ -126,7 +126,8 @@ void ExploreStage::run(BufferStore& buffers) {
                    [&](std::size_t a, std::size_t b) { return gains_[a] > gains_[b]; });
   const double step_rad = roadmap.prm->config().max_step_rad;
   int stale_paths = 0;
-  for (std::size_t k : order) {
+  for (std::size_t rank = 0; rank < order.size(); ++rank) {
+    const std::size_t k = order[rank];
     if (!(gains_[k] > config_.min_gain)) break;
     const PathResult found = roadmap.prm->shortest_path(roadmap.robot_node, nodes_[k]);
     if (!found) continue;
@@ -152,11 +153,11 @@ void ExploreStage::run(BufferStore& buffers) {
     out.goal_rad = roadmap.prm->node(nodes_[k]);
     out.gain = gains_[k];
     out.unknown_configs = plan.unknown_configs;
-    char text[160];
+    char text[200];
     std::snprintf(text, sizeof text,
-                  "exploration node %d of %zu reachable (expected gain %.1f over %zu unknown "
-                  "voxels of ",
-                  nodes_[k], nodes_.size() + 1, gains_[k], voxels_.size());
+                  "exploration view at roadmap node %d, ranked %zu of the %zu nodes the arm can "
+                  "reach (expected gain %.1f over %zu unknown voxels of ",
+                  nodes_[k], rank + 1, nodes_.size(), gains_[k], voxels_.size());
     out.detail = text + about + "), as " + plan.detail;
     return;
   }

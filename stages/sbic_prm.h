@@ -174,8 +174,8 @@ struct RoadmapStats {
 /// Incremental versus a rebuild: with a monotone map (see ConfigOracle), the roadmap after
 /// updates has the same nodes as a build() from scratch on the final map with the same seed,
 /// and every edge of it (barring exact distance ties, broken by node id, and ids differ between
-/// the two); it may hold more edges, pairs that were among the k nearest when made (measured:
-/// ~10-20 % more), so its components are unions of the rebuild's. Its L_u may keep samples a
+/// the two); it may hold more edges, pairs that were among the k nearest when made, so its
+/// components are unions of the rebuild's. Its L_u may keep samples a
 /// fresh check would find in collision: their witness is still unknown, so they are not asked.
 ///
 /// Determinism: the same seed and oracle answers give the same roadmap and paths at any
