@@ -98,7 +98,9 @@ void refuse_ply_without_end_header(std::string_view bytes, const std::string& na
     return;
   }
   // The keyword must begin a line (after blanks) and end at a blank or a line end, as assimp's
-  // header loop matches it ("end_headerX" does not end the header).
+  // header loop matches it ("end_headerX" does not end the header). A line begins after '\n'
+  // only: at a '\r', assimp's line reader skips everything up to the next '\n', so
+  // "x\rend_header\n" hides the keyword (mesh_fuzz: a hang, or a read past its buffer).
   constexpr std::string_view kEnd = "end_header";
   const auto blank = [](char c) { return c == ' ' || c == '\t' || c == '\f'; };
   for (std::size_t at = bytes.find(kEnd); at != std::string_view::npos; at = bytes.find(kEnd, at + 1)) {
@@ -107,9 +109,85 @@ void refuse_ply_without_end_header(std::string_view bytes, const std::string& na
     const std::size_t after = at + kEnd.size();
     const bool ends = after == bytes.size() || blank(bytes[after]) || bytes[after] == '\n' ||
                       bytes[after] == '\r' || bytes[after] == '\0';
-    if (i > 0 && (bytes[i - 1] == '\n' || bytes[i - 1] == '\r') && ends) return;
+    if (i > 0 && bytes[i - 1] == '\n' && ends) {
+      // assimp's line reader ends a line at '\0' and '\f' too, and then skips to the next '\n'
+      // as after a '\r'; a header is text whose lines end in "\n" or "\r\n", so anything else
+      // is refused rather than left to hide the keyword (mesh_fuzz: a hang).
+      for (std::size_t c = 0; c < i; ++c) {
+        if (bytes[c] == '\0' || bytes[c] == '\f' || (bytes[c] == '\r' && bytes[c + 1] != '\n')) {
+          throw InputError(name, "header",
+                           "PLY header with a NUL, a form feed or a carriage return not before a "
+                           "line feed (assimp 5.2 would skip past its end_header)");
+        }
+      }
+      return;
+    }
   }
   throw InputError(name, "header", "PLY header without an end_header line");
+}
+
+/// assimp 5.2's PLY reader sizes a mesh's vertex arrays by the first "vertex" element of the
+/// header and its face array by the first "face" or "tristrips" element, then writes every
+/// later element of the same kind into those arrays by its own record index, with no bound:
+/// a second vertex element longer than the first writes past the heap block (mesh_fuzz found
+/// it: the corruption aborted later runs inside ASan's allocator, since assimp is not
+/// instrumented). assimp takes a line for an element when its first word is "element" or
+/// "comment" and its second the kind ("comment vertex 8" declares 8 vertices). A header with a
+/// second non-empty element of a kind is refused here, before assimp sees it; its records
+/// could not be read anyway, insitu reading one mesh a file. No-op unless `bytes` begins with
+/// "ply" in any case, as assimp's magic test; call after refuse_ply_without_end_header.
+void refuse_ply_repeated_elements(std::string_view bytes, const std::string& name) {
+  if (bytes.size() < 3 || std::tolower(static_cast<unsigned char>(bytes[0])) != 'p' ||
+      std::tolower(static_cast<unsigned char>(bytes[1])) != 'l' ||
+      std::tolower(static_cast<unsigned char>(bytes[2])) != 'y') {
+    return;
+  }
+  // assimp's tokens: a word ends at a blank, a line end, '\f' or '\0'.
+  const auto ends_word = [](char c) {
+    return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\0';
+  };
+  const auto take = [&](std::string_view& line, std::string_view word) {
+    if (line.substr(0, word.size()) != word ||
+        (line.size() > word.size() && !ends_word(line[word.size()]))) {
+      return false;
+    }
+    line.remove_prefix(std::min(line.size(), word.size()));
+    return true;
+  };
+  const auto skip_blanks = [](std::string_view& line) {
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+  };
+  int vertex_elements = 0, face_elements = 0;
+  for (std::size_t at = 0; at < bytes.size();) {
+    std::size_t stop = bytes.find_first_of("\r\n", at);
+    if (stop == std::string_view::npos) stop = bytes.size();
+    std::string_view line = bytes.substr(at, stop - at);
+    at = stop + 1;
+    skip_blanks(line);
+    if (take(line, "end_header")) return;
+    if (!take(line, "element") && !take(line, "comment")) continue;
+    skip_blanks(line);
+    int* kind = nullptr;
+    std::string_view what;
+    if (take(line, "vertex")) {
+      kind = &vertex_elements, what = "vertex";
+    } else if (take(line, "face") || take(line, "tristrips")) {
+      kind = &face_elements, what = "face or tristrips";
+    } else {
+      continue;
+    }
+    skip_blanks(line);
+    // assimp's count is the leading decimal digits (none: 0); an element of 0 records writes
+    // nothing.
+    const std::string_view count = line.substr(0, line.find_first_not_of("0123456789"));
+    if (count.find_first_not_of('0') == std::string_view::npos) continue;
+    if (++*kind > 1) {
+      throw InputError(name, "header",
+                       "PLY header declares a second " + std::string(what) +
+                           " element (assimp 5.2 writes it past the first one's arrays); insitu "
+                           "reads one vertex and one face element");
+    }
+  }
 }
 
 /// assimp 5.2's binary PLY reader skips the first byte of the data when it is a line-end
@@ -418,6 +496,7 @@ template <typename Read>
 PointSet points_from_bytes(std::string_view bytes, const std::string& name, Read read) {
   if (const std::optional<OwnCloudLayout> layout = own_cloud_layout(bytes)) return read_own_cloud(bytes, *layout, name);
   refuse_ply_without_end_header(bytes, name);
+  refuse_ply_repeated_elements(bytes, name);
   const std::string padded = pad_binary_ply(std::string(bytes), name);
   MeshImporter importer;
   return points_of(*read_with(importer.get(), name, [&](Assimp::Importer* i) { return read(i, padded); }),
@@ -451,6 +530,7 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
   }
   const std::string head = head_or_whole_ply(file);
   refuse_ply_without_end_header(head, file.string());
+  refuse_ply_repeated_elements(head, file.string());
   MeshImporter importer;
   if (head.rfind("ply", 0) == 0) {  // the whole file: read from memory, padded if need be
     const std::string bytes = pad_binary_ply(head, file.string());
@@ -468,6 +548,7 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
 TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& format,
                                    const std::string& name, double scale) {
   refuse_ply_without_end_header(bytes, name);
+  refuse_ply_repeated_elements(bytes, name);
   const std::string padded = pad_binary_ply(std::string(bytes), name);
   MeshImporter importer;
   const aiScene* scene = read_with(importer.get(), name, [&](Assimp::Importer* i) {

@@ -1,22 +1,22 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (clang, ASan + UBSan, in build-fuzz/) and runs each for SECONDS
-# (default 30) from its seed corpus fuzz/corpus/TARGET and past findings fuzz/regressions/TARGET.
+# (default 24: the five take the time four took at 30 s) from its seed corpus fuzz/corpus/TARGET
+# and past findings fuzz/regressions/TARGET.
 # New interesting inputs go to build-fuzz/corpus/TARGET (kept between runs, not committed);
 # a finding is written to build-fuzz/findings/ and the script fails.
-#   scripts/fuzz.sh                  # every target, 30 s each (what CI runs)
+#   scripts/fuzz.sh                  # every target, 24 s each (what CI runs)
 #   scripts/fuzz.sh 600 png          # one target, 10 minutes
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$here"
 
-seconds=${1:-30}
+seconds=${1:-24}
 shift || true
 targets=("$@")
-# mesh (fuzz/mesh_fuzz.cpp) is built but not in the default list: under ASan, Debian's
-# uninstrumented assimp has aborted some runs inside the allocator (README, Known limitations);
-# run it by name: scripts/fuzz.sh 60 mesh. Its seeds and past findings run in CTest
-# (tests/fuzz/corpus_test.cpp) every time.
-((${#targets[@]})) || targets=(scene dataset png executor_response)
+# mesh runs assimp, Debian's uninstrumented build: ASan cannot see assimp's own writes, so a
+# heap overflow inside it shows only later, as a corrupted allocator chunk or a crash in another
+# input. The overflows found so far are refused before assimp runs (schemas/mesh_io.cpp).
+((${#targets[@]})) || targets=(scene dataset png executor_response mesh)
 
 build_dir=${FUZZ_BUILD_DIR:-build-fuzz}
 launcher=()

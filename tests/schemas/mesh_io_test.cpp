@@ -560,12 +560,53 @@ TEST_F(MeshIoTest, PlyHeaderWithoutEndHeader) {
   const std::string full = cube_ply_binary(false);
   for (const std::string& cut : {full.substr(0, 40), std::string("ply\nformat ascii 1.0\nelement vertex 3\n"),
                                  std::string("PLY\nformat ascii 1.0\ncomment end_header\n"),
-                                 std::string("ply\nformat ascii 1.0\nend_headerg 0 0\n")}) {
+                                 std::string("ply\nformat ascii 1.0\nend_headerg 0 0\n"),
+                                 std::string("ply\nformat ascii 1.0\ncomment\r\rend_header\n"),
+                                 std::string("ply\nformat ascii 1.0\ncomment \0\nend_header\n", 42),
+                                 std::string("ply\nformat ascii 1.0\ncomment \f\nend_header\n"),
+                                 std::string("ply\nformat ascii 1.0\ncomment\r x\nend_header\n")}) {
     SCOPED_TRACE(cut);
     expect_input_error([&] { load_mesh(write("cut_header.ply", cut)); }, "cut_header\\.ply: header: .*end_header");
     expect_input_error([&] { load_mesh(write("cut_header.obj", cut)); }, "cut_header\\.obj: header: .*end_header");
     expect_input_error([&] { load_ply_points(write("cut_header.ply", cut)); }, "cut_header\\.ply: header: ");
     expect_input_error([&] { load_mesh_from_memory(cut, "ply", "cut bytes"); }, "cut bytes: header: ");
+  }
+}
+
+// assimp 5.2 sizes its arrays by the first vertex and the first face element and writes later
+// ones past them (heap corruption; mesh_fuzz found it): a second non-empty element of a kind is
+// refused, "comment vertex N" included, which assimp parses as an element.
+TEST_F(MeshIoTest, PlyHeaderWithASecondVertexOrFaceElement) {
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  const std::string faces = "element face 1\nproperty list uchar int vertex_indices\n";
+  const std::string data = "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  const std::string head = "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz;
+  for (const std::string& ply :
+       {head + "element vertex 3\n" + xyz + faces + "end_header\n0 0 0\n" + data,
+        head + "comment vertex 3\n" + xyz + faces + "end_header\n0 0 0\n" + data,
+        "ply\nformat ascii 1.0\nelement vertex 3\n" + xyz + "  element  tristrips 1\n" +
+            "property list int int vertex_indices\n" + faces + "end_header\n0 1 2\n" + data,
+        "ply\nformat ascii 1.0\nelement vertex 3\n" + xyz + faces + faces + "end_header\n" + data +
+            "3 0 1 2\n"}) {
+    SCOPED_TRACE(ply);
+    const std::string pattern =
+        "header: PLY header declares a second (vertex|face or tristrips) element";
+    expect_input_error([&] { load_mesh(write("twice.ply", ply)); }, "twice\\.ply: " + pattern);
+    expect_input_error([&] { load_ply_points(write("twice.ply", ply)); },
+                       "twice\\.ply: " + pattern);
+    expect_input_error([&] { load_mesh_from_memory(ply, "ply", "twice bytes"); },
+                       "twice bytes: " + pattern);
+  }
+  // Elements of no records write nothing, and other words after "comment" are comments: read.
+  for (const std::string& ply :
+       {"ply\nformat ascii 1.0\ncomment vertex colours dropped\nelement vertex 0\n" + xyz +
+            "element vertex 3\n" + xyz + faces + "comment face 00\nend_header\n" + data,
+        "ply\nformat ascii 1.0\ncomment vertexes: 3\nelement vertex 3\n" + xyz + faces +
+            "comment faces 2\nend_header\n" + data}) {
+    SCOPED_TRACE(ply);
+    const TriangleMesh mesh = load_mesh_from_memory(ply, "ply", "once bytes");
+    EXPECT_EQ(mesh.num_vertices(), 3);
+    EXPECT_EQ(mesh.num_triangles(), 1);
   }
 }
 
