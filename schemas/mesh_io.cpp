@@ -88,6 +88,25 @@ std::string assimp_error(const Assimp::Importer& importer) {
   return "assimp: " + (reason.empty() ? std::string("cannot read the file") : reason);
 }
 
+/// assimp 5.2's PLY reader takes its magic from the first line of its line reader, which skips
+/// from a leading '\n', '\r', '\0' or '\f' to the next '\n': so "\0junk\nply..." is read as PLY
+/// (mesh_fuzz: a hang on a header without end_header), past every check here, which looks at
+/// the first bytes. Such bytes are refused. A no-op on bytes that do not begin with a line end.
+void refuse_ply_after_line_end(std::string_view bytes, const std::string& name) {
+  if (bytes.empty() ||
+      (bytes[0] != '\n' && bytes[0] != '\r' && bytes[0] != '\0' && bytes[0] != '\f')) {
+    return;
+  }
+  const std::size_t feed = bytes.find('\n');
+  if (feed == std::string_view::npos || bytes.size() - feed - 1 < 3) return;
+  std::string magic(bytes.substr(feed + 1, 3));
+  for (char& c : magic) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (magic == "ply") {
+    throw InputError(name, "header",
+                     "PLY magic after a leading line-end byte (assimp 5.2 skips to it)");
+  }
+}
+
 /// assimp 5.2's PLY reader loops forever on a header that has no end_header line: its header
 /// loop ignores the end of the data. It reads every file whose first three bytes are "ply" in
 /// any case (its magic test), so such a file is refused here, before assimp sees it.
@@ -256,14 +275,314 @@ std::string pad_binary_ply(std::string bytes, const std::string& name) {
   return out;
 }
 
+/// A PLY header as assimp 5.2 reads it, for refuse_ply_counts_beyond_data: its elements in
+/// order, each with the record count assimp takes and its properties' sizes in bytes.
+struct PlyProperty {
+  std::size_t size = 0;        // a scalar's size, or a list's item size
+  std::size_t count_size = 0;  // a list's count size; 0 for a scalar
+  bool count_signed = false;
+};
+struct PlyElement {
+  std::string name;
+  std::uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+/// The element kinds assimp 5.2 knows by name (it reads the records of these only).
+const std::set<std::string_view> kPlyKinds = {"vertex", "face", "tristrips", "edge", "material"};
+
+/// The size of PLY scalar type `type` (0: not a PLY type) and whether it is a signed integer.
+std::pair<std::size_t, bool> ply_type(std::string_view type) {
+  static const std::map<std::string_view, std::pair<std::size_t, bool>> kTypes = {
+      {"char", {1, true}},    {"int8", {1, true}},     {"uchar", {1, false}},
+      {"uint8", {1, false}},  {"short", {2, true}},    {"int16", {2, true}},
+      {"ushort", {2, false}}, {"uint16", {2, false}},  {"int", {4, true}},
+      {"int32", {4, true}},   {"uint", {4, false}},    {"uint32", {4, false}},
+      {"float", {4, false}},  {"float32", {4, false}}, {"double", {8, false}},
+      {"float64", {8, false}}};
+  const auto found = kTypes.find(type);
+  return found == kTypes.end() ? std::pair<std::size_t, bool>{0, false} : found->second;
+}
+
+/// assimp's count of a record: the leading decimal digits of `word` (none: 0).
+/// @throws InputError when they exceed assimp's 32-bit count.
+std::uint64_t ply_leading_count(std::string_view word, const std::string& name) {
+  std::uint64_t count = 0;
+  for (std::size_t i = 0; i < word.size() && word[i] >= '0' && word[i] <= '9'; ++i) {
+    count = count * 10 + static_cast<std::uint64_t>(word[i] - '0');
+    if (count > std::numeric_limits<std::uint32_t>::max()) {
+      throw InputError(name, "header", "PLY element count out of range");
+    }
+  }
+  return count;
+}
+
+/// Splits `line` at blanks (' ', '\t'), as assimp's tokens.
+std::vector<std::string_view> ply_words(std::string_view line) {
+  std::vector<std::string_view> words;
+  for (std::size_t at = 0; at < line.size();) {
+    const std::size_t begin = line.find_first_not_of(" \t", at);
+    if (begin == std::string_view::npos) break;
+    const std::size_t end = std::min(line.find_first_of(" \t", begin), line.size());
+    words.push_back(line.substr(begin, end - begin));
+    at = end;
+  }
+  return words;
+}
+
+/// Reads the header lines after the format line up to end_header as assimp 5.2 does: an
+/// "element" line, or a "comment" line outside an element's properties, opens an element
+/// whose count is the leading digits of the word after a known kind (vertex, face, tristrips,
+/// edge, material) or of the name itself ("element normals 9" has no records in assimp);
+/// "property" lines belong to it until another kind of line ends its list (comments inside do
+/// not), and assimp ignores later ones. Lines assimp reads otherwise than that, and a header
+/// this reader cannot size, are refused. `*data` is where the data begins.
+/// @throws InputError for them.
+std::vector<PlyElement> ply_elements(std::string_view bytes, std::size_t at,
+                                     const std::string& name, std::size_t* data) {
+  const auto refuse = [&](const std::string& why) -> std::vector<PlyElement> {
+    throw InputError(name, "header", "PLY header " + why);
+  };
+  std::vector<PlyElement> elements;
+  bool open = false;  // the last element's property list goes on
+  while (at < bytes.size()) {
+    std::size_t stop = bytes.find('\n', at);
+    if (stop == std::string_view::npos) return refuse("without an end_header line");
+    std::string_view line = bytes.substr(at, stop - at);
+    at = stop + 1;
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    const std::vector<std::string_view> words = ply_words(line);
+    if (words.empty()) {
+      open = false;
+      continue;
+    }
+    if (words[0] == "end_header") {
+      *data = at;
+      return elements;
+    }
+    if (words[0] == "comment" && open) continue;
+    if (words[0] == "element" || words[0] == "comment") {
+      if (words.size() < 2) continue;  // a bare comment; assimp takes no element
+      if (words[1] == "TextureFile") return refuse("with a TextureFile element");
+      PlyElement element;
+      element.name = std::string(words[1]);
+      if (kPlyKinds.count(words[1]) == 0) {
+        element.count = ply_leading_count(words[1], name);
+      } else if (words.size() < 3) {
+        if (words[0] == "element") return refuse("with an element line without a count");
+        continue;  // "comment vertex": no element
+      } else {
+        element.count = ply_leading_count(words[2], name);
+      }
+      if (words[0] == "comment" && element.count > 0) {
+        return refuse("with a comment assimp 5.2 reads as an element of records");
+      }
+      elements.push_back(std::move(element));
+      open = true;
+      continue;
+    }
+    if (words[0] == "property") {
+      if (!open) return refuse("with a property outside an element's list");
+      PlyProperty property;
+      if (words.size() >= 2 && words[1] == "list") {
+        if (words.size() < 5) return refuse("with a list property line too short");
+        const auto [count_size, count_signed] = ply_type(words[2]);
+        if (count_size == 0 || words[2].rfind("float", 0) == 0 || words[2] == "double") {
+          return refuse("with a list count type that is not an integer type");
+        }
+        property.count_size = count_size;
+        property.count_signed = count_signed;
+        property.size = ply_type(words[3]).first;
+      } else {
+        if (words.size() < 3) return refuse("with a property line too short");
+        property.size = ply_type(words[1]).first;
+      }
+      if (property.size == 0) return refuse("with a property of an unknown type");
+      elements.back().properties.push_back(property);
+      continue;
+    }
+    open = false;  // obj_info or another line: assimp ends the element's properties
+  }
+  return refuse("without an end_header line");
+}
+
+/// The ASCII data from `at` as assimp 5.2 reads it: a record a line, a line ending at '\n',
+/// '\r', '\0' or '\f' (a line end just after one skips to the next '\n'), the values of a
+/// record of a known kind words of its line. Refuses element counts above the bytes left (a
+/// record takes a line) and lists whose length (assimp reads it unbounded, whatever the count
+/// type: mesh_fuzz found a 26 GB allocation) is above the bytes left.
+void walk_ascii_ply(std::string_view bytes, std::size_t at, const std::vector<PlyElement>& elements,
+                    const std::string& name) {
+  const std::size_t left = bytes.size() - at;
+  std::uint64_t records = 0;
+  for (const PlyElement& e : elements) records += e.count;
+  if (records > left) {
+    throw InputError(name, "data",
+                     "PLY header declares " + std::to_string(records) + " records, more than the " +
+                         std::to_string(left) + " bytes of data");
+  }
+  const auto line_end = [](char c) { return c == '\n' || c == '\r' || c == '\0' || c == '\f'; };
+  const auto next_line = [&](std::string_view* line) {
+    if (at < bytes.size() && line_end(bytes[at])) {
+      const std::size_t feed = bytes.find('\n', at);
+      if (feed == std::string_view::npos) return false;
+      at = feed + 1;
+    }
+    if (at >= bytes.size()) return false;
+    std::size_t end = at;
+    while (end < bytes.size() && !line_end(bytes[end])) ++end;
+    *line = bytes.substr(at, end - at);
+    at = end + 1;
+    return true;
+  };
+  for (const PlyElement& e : elements) {
+    const bool parsed = kPlyKinds.count(e.name) > 0 && !e.properties.empty();
+    std::string_view line;
+    for (std::uint64_t r = 0; r < e.count && next_line(&line); ++r) {
+      if (!parsed) continue;
+      const std::vector<std::string_view> words = ply_words(line);
+      std::size_t w = 0;
+      for (const PlyProperty& p : e.properties) {
+        if (w >= words.size()) break;
+        if (p.count_size == 0) {
+          ++w;
+          continue;
+        }
+        // assimp's length: a sign for a signed count type, then the leading digits.
+        std::string_view word = words[w++];
+        const bool negative = p.count_signed && !word.empty() && word[0] == '-';
+        if (p.count_signed && !word.empty() && (word[0] == '-' || word[0] == '+')) {
+          word.remove_prefix(1);
+        }
+        std::uint64_t length = 0;
+        for (std::size_t i = 0; i < word.size() && word[i] >= '0' && word[i] <= '9'; ++i) {
+          length = length * 10 + static_cast<std::uint64_t>(word[i] - '0');
+          if (length > left) break;
+        }
+        if (negative && length > 0) {
+          throw InputError(name, "element " + e.name + " record " + std::to_string(r),
+                           "PLY list of negative length");
+        }
+        if (length > left) {
+          throw InputError(name, "element " + e.name + " record " + std::to_string(r),
+                           "PLY list longer than the data");
+        }
+        w += std::min<std::size_t>(static_cast<std::size_t>(length), words.size() - w);
+      }
+    }
+  }
+}
+
+/// assimp 5.2's PLY reader sizes its arrays by the counts in the file before it reads the
+/// data: an element's record count, and in binary data each list's length (mesh_fuzz: a list
+/// length of 0x8000000c in a 568-byte file made it allocate gigabytes). So the data is walked
+/// here by the header, one pass and no copies, before assimp sees it: binary data whose counts
+/// or list lengths need more bytes than the file has left is refused, truncated data with it;
+/// in ASCII data each record needs at least a byte, so counts above the bytes left are
+/// refused. No-op unless `bytes` begins with "ply" in any case (assimp's magic test); call on
+/// the bytes assimp reads, after refuse_ply_without_end_header and pad_binary_ply.
+void refuse_ply_counts_beyond_data(std::string_view bytes, const std::string& name) {
+  if (bytes.size() < 3 || std::tolower(static_cast<unsigned char>(bytes[0])) != 'p' ||
+      std::tolower(static_cast<unsigned char>(bytes[1])) != 'l' ||
+      std::tolower(static_cast<unsigned char>(bytes[2])) != 'y') {
+    return;
+  }
+  // assimp takes the second line for the format line: "format ascii" or "format binary_*",
+  // big endian when the word goes on with a 'b'.
+  const std::size_t first = bytes.find('\n');
+  if (first == std::string_view::npos) return;
+  const std::size_t second = bytes.find('\n', first + 1);
+  if (second == std::string_view::npos) return;  // no end_header: refused before
+  const std::vector<std::string_view> format =
+      ply_words(bytes.substr(first + 1, second - first - 1));
+  if (format.size() < 2 || format[0] != "format") {
+    throw InputError(name, "header", "PLY header whose second line is not its format line");
+  }
+  const bool binary = format[1].rfind("binary_", 0) == 0;
+  if (!binary && format[1].rfind("ascii", 0) != 0) return;  // assimp refuses it
+  const bool big_endian = binary && format[1].size() > 7 &&
+                          (format[1][7] == 'b' || format[1][7] == 'B');
+  std::size_t at = 0;
+  const std::vector<PlyElement> elements =
+      ply_elements(bytes, second + 1, name, &at);
+  if (!binary) {
+    walk_ascii_ply(bytes, at, elements, name);
+    return;
+  }
+  // Data that begins with a line-end byte is refused after the walk (pad_binary_ply rewrote
+  // what it could): assimp would skip the byte, so the walk reads a byte off what assimp reads.
+  const bool line_end_first = at < bytes.size() && (bytes[at] == '\n' || bytes[at] == '\r' ||
+                                                    bytes[at] == '\0' || bytes[at] == '\f');
+  const auto beyond = [&](const PlyElement& e, std::uint64_t record) {
+    return InputError(name, "element " + e.name + " record " + std::to_string(record),
+                      "binary PLY data ends before it (truncated, or a count too large)");
+  };
+  for (const PlyElement& e : elements) {
+    if (e.count == 0) continue;
+    if (e.properties.empty()) {
+      throw InputError(name, "element " + e.name,
+                       "binary PLY element with records but no properties");
+    }
+    std::uint64_t stride = 0;
+    bool lists = false;
+    for (const PlyProperty& p : e.properties) {
+      stride += p.count_size == 0 ? p.size : p.count_size;
+      lists = lists || p.count_size != 0;
+    }
+    if (!lists) {
+      // Fixed-size records: the whole element at once.
+      if (e.count > (bytes.size() - at) / stride) {
+        throw beyond(e, (bytes.size() - at) / stride);
+      }
+      at += static_cast<std::size_t>(e.count * stride);
+      continue;
+    }
+    // Each record takes at least a byte, so this loop is bounded by the data's size.
+    for (std::uint64_t r = 0; r < e.count; ++r) {
+      for (const PlyProperty& p : e.properties) {
+        const std::size_t left = bytes.size() - at;
+        if (p.count_size == 0) {
+          if (p.size > left) throw beyond(e, r);
+          at += p.size;
+          continue;
+        }
+        if (p.count_size > left) throw beyond(e, r);
+        std::uint64_t length = 0;
+        for (std::size_t b = 0; b < p.count_size; ++b) {
+          const std::size_t i = big_endian ? b : p.count_size - 1 - b;
+          length = length << 8 | static_cast<unsigned char>(bytes[at + i]);
+        }
+        if (p.count_signed && (length >> (8 * p.count_size - 1)) != 0) {
+          throw InputError(name, "element " + e.name + " record " + std::to_string(r),
+                           "binary PLY list of negative length");
+        }
+        at += p.count_size;
+        if (length > (left - p.count_size) / p.size) {
+          throw InputError(name, "element " + e.name + " record " + std::to_string(r),
+                           "binary PLY list of " + std::to_string(length) +
+                               " items, more than the data has left");
+        }
+        at += static_cast<std::size_t>(length * p.size);
+      }
+    }
+  }
+  if (line_end_first) {
+    throw InputError(name, "data",
+                     "binary PLY data that begins with a line-end byte (assimp 5.2 misreads it)");
+  }
+}
+
 /// The file's bytes if it begins like a PLY file (assimp reads such a file whole anyway),
-/// else its first bytes only; what refuse_ply_without_end_header needs.
+/// else its first bytes only; what refuse_ply_without_end_header needs. Also whole when it
+/// begins with a line end, for refuse_ply_after_line_end.
 std::string head_or_whole_ply(const fs::path& file) {
   std::ifstream in(file, std::ios::binary);
   std::string bytes(3, '\0');
   in.read(bytes.data(), 3);
   bytes.resize(static_cast<std::size_t>(in.gcount()));
-  if (bytes.size() == 3 && std::tolower(static_cast<unsigned char>(bytes[0])) == 'p') {
+  const char c = bytes.empty() ? 'x' : bytes[0];
+  if (bytes.size() == 3 && (std::tolower(static_cast<unsigned char>(c)) == 'p' || c == '\n' ||
+                            c == '\r' || c == '\0' || c == '\f')) {
     bytes.append(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   }
   return bytes;
@@ -495,9 +814,11 @@ PointSet points_of(const aiScene& scene, const std::string& name) {
 template <typename Read>
 PointSet points_from_bytes(std::string_view bytes, const std::string& name, Read read) {
   if (const std::optional<OwnCloudLayout> layout = own_cloud_layout(bytes)) return read_own_cloud(bytes, *layout, name);
+  refuse_ply_after_line_end(bytes, name);
   refuse_ply_without_end_header(bytes, name);
   refuse_ply_repeated_elements(bytes, name);
   const std::string padded = pad_binary_ply(std::string(bytes), name);
+  refuse_ply_counts_beyond_data(padded, name);
   MeshImporter importer;
   return points_of(*read_with(importer.get(), name, [&](Assimp::Importer* i) { return read(i, padded); }),
                    name);
@@ -529,16 +850,19 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
                                             "' (expected .ply, .obj, .stl, .off, .gltf, .glb or .dae)");
   }
   const std::string head = head_or_whole_ply(file);
+  refuse_ply_after_line_end(head, file.string());
   refuse_ply_without_end_header(head, file.string());
   refuse_ply_repeated_elements(head, file.string());
   MeshImporter importer;
   if (head.rfind("ply", 0) == 0) {  // the whole file: read from memory, padded if need be
     const std::string bytes = pad_binary_ply(head, file.string());
+    refuse_ply_counts_beyond_data(bytes, file.string());
     const aiScene* scene = read_with(importer.get(), file.string(), [&](Assimp::Importer* i) {
       return i->ReadFileFromMemory(bytes.data(), bytes.size(), kMeshSteps, "ply");
     });
     return flatten(*scene, file.string(), scale);
   }
+  refuse_ply_counts_beyond_data(head, file.string());  // "PLY": assimp reads it unpadded
   const aiScene* scene = read_with(importer.get(), file.string(), [&](Assimp::Importer* i) {
     return i->ReadFile(file.string(), kMeshSteps);
   });
@@ -547,9 +871,11 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
 
 TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& format,
                                    const std::string& name, double scale) {
+  refuse_ply_after_line_end(bytes, name);
   refuse_ply_without_end_header(bytes, name);
   refuse_ply_repeated_elements(bytes, name);
   const std::string padded = pad_binary_ply(std::string(bytes), name);
+  refuse_ply_counts_beyond_data(padded, name);
   MeshImporter importer;
   const aiScene* scene = read_with(importer.get(), name, [&](Assimp::Importer* i) {
     return i->ReadFileFromMemory(padded.data(), padded.size(), kMeshSteps, format.c_str());

@@ -512,7 +512,9 @@ TEST_F(MeshIoTest, TruncatedFiles) {
                                                         {"cut_ascii_vertices.ply", ascii.substr(0, ascii_header + 40)}}) {
     SCOPED_TRACE(name);
     expect_input_error([&] { load_mesh(write(name, content)); },
-                       "^" + (dir_ / name).string() + ": (assimp: .|a face without vertices: truncated)");
+                       "^" + (dir_ / name).string() +
+                           ": (assimp: .|a face without vertices: truncated|element (vertex|face) "
+                           "record [0-9]+: binary PLY (data ends before it|list of))");
   }
 }
 
@@ -607,6 +609,68 @@ TEST_F(MeshIoTest, PlyHeaderWithASecondVertexOrFaceElement) {
     const TriangleMesh mesh = load_mesh_from_memory(ply, "ply", "once bytes");
     EXPECT_EQ(mesh.num_vertices(), 3);
     EXPECT_EQ(mesh.num_triangles(), 1);
+  }
+}
+
+// assimp 5.2 sizes its arrays by the file's counts before reading the data (mesh_fuzz: a list
+// of 0x8000000c items in a 568-byte file made it allocate gigabytes): the data is walked by the
+// header first, and counts or list lengths that need more bytes than are left are refused.
+TEST_F(MeshIoTest, PlyCountsBeyondTheData) {
+  const auto strip = [](const std::string& count_type, std::uint32_t length) {
+    std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                    "property float y\nproperty float z\nelement tristrips 1\nproperty list " +
+                    count_type + " int vertex_indices\nend_header\n";
+    for (int i = 0; i < 9; ++i) put<float>(&s, i == 4 || i == 6 ? 1.0f : 0.0f);
+    put<std::uint32_t>(&s, length);
+    for (std::int32_t i = 0; i < 3; ++i) put<std::int32_t>(&s, i);
+    return s;
+  };
+  const std::string full = cube_ply_binary(false);
+  const std::string header = full.substr(0, full.find("end_header\n") + 11);
+  const auto with = [](std::string s, const std::string& from, const std::string& to) {
+    return s.replace(s.find(from), from.size(), to);
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {strip("uint", 0x7ffffff0u), "element tristrips record 0: binary PLY list of 2147483632"},
+      {strip("int", 0x8000000cu), "element tristrips record 0: binary PLY list of negative length"},
+      {full.substr(0, full.size() - 20), "element face record 4: binary PLY list of 4 items, more"},
+      {full.substr(0, header.size() + 50), "element vertex record 4: binary PLY data ends before"},
+      {with(full, "face 6", "face 4000000000"), "element face record 6: binary PLY data ends"},
+      {with(full, "vertex 8", "vertex 100000000"), "element vertex record [0-9]+: binary PLY data"},
+      {with(full, "vertex 8", "vertex 99999999999"), "header: PLY element count out of range"},
+      {with(full, "obj_info test", "comment 9 records"), "header: PLY header with a comment"},
+      {with(full, "property float y", "property float16 y"), "header: .* of an unknown type"},
+      {with(cube_ply_ascii(), "vertex 8", "vertex 2000000"), "data: PLY header declares 2000006"},
+      {with(cube_ply_ascii(), "\r\n4 ", "\r\n3000000000 "), "element face record 0: PLY list"},
+      // A NUL ends a line for assimp: the face record after it is a length wrapping to gigabytes.
+      {with(cube_ply_ascii(), "\r\n4 ", std::string("\r\n\0", 3) + "1111111111111 "),
+       "element face record 1: PLY list longer"},
+  };
+  for (const auto& [ply, pattern] : cases) {
+    SCOPED_TRACE(pattern);
+    expect_input_error([&] { load_mesh(write("counts.ply", ply)); }, "counts\\.ply: " + pattern);
+    expect_input_error([&] { load_ply_points(write("counts.ply", ply)); },
+                       "counts\\.ply: " + pattern);
+    expect_input_error([&] { load_mesh_from_memory(ply, "ply", "counts bytes"); },
+                       "counts bytes: " + pattern);
+  }
+  // assimp's line reader skips from a leading line end to the next '\n' and finds its magic
+  // there (mesh_fuzz: a hang): refused before any other check.
+  for (const std::string& lead :
+       {std::string(1, '\0') + "x\n", std::string("\n"), std::string("\r\n")}) {
+    const std::string ply = lead + full;
+    const std::string pattern = "header: PLY magic after a leading line-end byte";
+    expect_input_error([&] { load_mesh(write("lead.ply", ply)); }, "lead\\.ply: " + pattern);
+    expect_input_error([&] { load_ply_points(write("lead.ply", ply)); }, "lead\\.ply: " + pattern);
+    expect_input_error([&] { load_mesh_from_memory(ply, "ply", "lead"); }, "lead: " + pattern);
+  }
+  // The same files with counts that fit read, and so do the bundled meshes.
+  EXPECT_EQ(load_mesh_from_memory(strip("uint", 3), "ply", "strip").num_triangles(), 1);
+  EXPECT_EQ(load_mesh_from_memory(full, "ply", "cube").num_triangles(), 12);
+  for (const char* mesh : {"mug.ply", "watering_can.ply"}) {
+    SCOPED_TRACE(mesh);
+    const fs::path file = fs::path(INSITU_SOURCE_DIR) / "datasets" / "meshes" / mesh;
+    EXPECT_GT(load_mesh(file).num_triangles(), 0);
   }
 }
 
