@@ -20,6 +20,14 @@ ViewConfigStageConfig fallback_view_configs(const PlanningConfig& config) {
   return out;
 }
 
+/// The path search's config with the scene's arm limits and scan time (its view order weighs
+/// views by robot time).
+PathSearchConfig timed_path_search(PathSearchConfig config, const Scene& scene) {
+  config.limits = scene.robot.scaled_rate_limits();
+  config.scan_time_s = scene.scanner.scan_time_s;
+  return config;
+}
+
 bool planned(const BufferStore& buffers) { return !buffers.get(buffer::kIteration).initial; }
 
 bool second_tier_active(const BufferStore& buffers) {
@@ -42,7 +50,7 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
       roadmap_(scene.robot, scene.scanner.X_FS, config_.roadmap, parallelism),
       planned_roadmap_(stage_name::kRoadmapUpdate, roadmap_.prm_stage(),
                        buffer_names(buffer::kIteration), planned),
-      path_search_(config.path_search),
+      path_search_(timed_path_search(config.path_search, scene)),
       explore_(scene.robot, scene.scanner, config_.explore, parallelism),
       second_tier_(nbv_, SecondTierConfig{.min_fraction = config.fallback_min_fraction,
                                           .first_tier_fraction = config.nbv.min_fraction,

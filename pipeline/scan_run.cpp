@@ -290,6 +290,9 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
   planning_config_.nbv.min_fraction = options.min_view_fraction;
   planning_config_.fallback_min_fraction = options.second_tier_fraction;
   planning_config_.simplify.enabled = options.simplify_paths;
+  if (!view_order_from_name(options.view_order, &planning_config_.path_search.order))
+    throw InputError("--view-order", "--view-order", "expected \"travel\" or \"paper\", got \"" +
+                                             options.view_order + "\"");
   loop_ = std::make_unique<ScanLoop>(
       scene, executor_, *dataset_,
       ScanLoopConfig{.planning = planning_config_, .first_index = recorded_scans_,

@@ -47,6 +47,9 @@ struct ScanOptions {
   /// --no-path-simplify: execute the roadmap's paths as they are (the paper's), not shortened
   /// (stages/path_simplify.h).
   bool simplify_paths = true;
+  /// --view-order: "travel" (the most votes per second of robot time among the reachable views
+  /// that clear the 15% rule) or "paper" (the most votes); stages/path_search.h.
+  std::string view_order = "paper";
 };
 
 /// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+
+#include "kernels/joint_trajectory.h"
 
 namespace insitu {
 
@@ -22,6 +25,17 @@ std::vector<JointVector> path_from_robot(const JointVector& reported_rad,
   for (const JointVector& q : waypoints_rad)
     if (q != path.back()) path.push_back(q);
   return path;
+}
+
+bool view_order_from_name(const std::string& name, ViewOrder* out) {
+  if (name == "paper") *out = ViewOrder::kPaper;
+  else if (name == "travel") *out = ViewOrder::kTravel;
+  else return false;
+  return true;
+}
+
+const char* to_string(ViewOrder order) {
+  return order == ViewOrder::kPaper ? "paper" : "travel";
 }
 
 void PathSearchStage::run(BufferStore& buffers) {
@@ -46,11 +60,16 @@ void PathSearchStage::run(BufferStore& buffers) {
   int free_unconnected = 0;
   int rejected = 0;
   int unknown = 0;
+  // kTravel: the reachable configurations weighed so far, and the best of them.
+  std::size_t weighed = 0;
+  double best_utility = -1.0, best_time_s = 0.0;
   for (std::size_t i = 0; i < configs.size(); ++i) {
     const ViewConfig& c = configs[i];
     if (c.check.status == ConfigStatus::kUnknown) {
       ++unknown;
-      if (plan.unknown_configs.size() < config_.max_unknown_configs)
+      // Q_um as the paper's order meets it: the unknown configurations before the first
+      // reachable one.
+      if (weighed == 0 && plan.unknown_configs.size() < config_.max_unknown_configs)
         plan.unknown_configs.push_back(static_cast<int>(i));
       continue;
     }
@@ -70,17 +89,36 @@ void PathSearchStage::run(BufferStore& buffers) {
       continue;
     }
     const Viewpoint& v = views.views[static_cast<std::size_t>(c.view)];
-    plan.kind = PlanKind::kModeling;
-    plan.path_rad = std::move(path);
-    plan.length_rad = found.length_rad;
-    plan.goal_node = node;
-    plan.goal_rad = c.q_rad;
-    plan.view = c.view;
-    plan.votes = v.votes;
-    plan.flat_index = v.flat_index;
-    plan.detail = "modeling viewpoint " + std::to_string(c.view + 1) + " of " +
-                  std::to_string(views.views.size()) + " (" + std::to_string(v.votes) + " of " +
-                  std::to_string(views.targets) + " targets)";
+    const double time_s = config_.order == ViewOrder::kTravel
+                              ? waypoint_times_s(path, config_.limits).back() + config_.scan_time_s
+                              : 0.0;
+    const double utility = time_s > 0 ? v.votes / time_s : 0.0;
+    ++weighed;
+    if (config_.order == ViewOrder::kPaper || utility > best_utility) {
+      best_utility = utility;
+      best_time_s = time_s;
+      plan.kind = PlanKind::kModeling;
+      plan.path_rad = std::move(path);
+      plan.length_rad = found.length_rad;
+      plan.goal_node = node;
+      plan.goal_rad = c.q_rad;
+      plan.view = c.view;
+      plan.votes = v.votes;
+      plan.flat_index = v.flat_index;
+    }
+    if (config_.order == ViewOrder::kPaper || weighed >= config_.max_weighed) break;
+  }
+  if (plan.kind == PlanKind::kModeling) {
+    plan.detail = "modeling viewpoint " + std::to_string(plan.view + 1) + " of " +
+                  std::to_string(views.views.size()) + " (" + std::to_string(plan.votes) + " of " +
+                  std::to_string(views.targets) + " targets";
+    if (config_.order == ViewOrder::kTravel) {
+      char text[120];
+      std::snprintf(text, sizeof text, "; %.1f targets per second of robot time, %.1f s, the best of %zu reachable",
+                    best_utility, best_time_s, weighed);
+      plan.detail += text;
+    }
+    plan.detail += ")";
     return;
   }
   const auto examined = buffers.get(buffer::kViewConfigs).views_examined;

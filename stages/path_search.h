@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -55,9 +56,39 @@ bool path_is_free(const std::vector<JointVector>& path_rad, const ConfigOracle& 
 std::vector<JointVector> path_from_robot(const JointVector& reported_rad,
                                          const std::vector<JointVector>& waypoints_rad);
 
+/// Which reachable modeling view path_search takes.
+enum class ViewOrder : std::uint8_t {
+  /// The paper's: the candidate with the most votes that the arm can reach (Torabi & Gupta
+  /// 2012, section 4.3).
+  kPaper,
+  /// The most votes per second of robot time: among the first max_weighed reachable view
+  /// configurations (walked in the paper's order, so all of them clear the 15% rule), the one
+  /// with the largest utility
+  ///
+  ///     u = votes / (T_move + T_scan),
+  ///
+  /// votes the targets the viewpoint was voted for by, T_move the time of the roadmap path to it
+  /// under the arm's limits (kernels/joint_trajectory.h; before the simplify stage shortens it,
+  /// so an upper bound of what the arm will take), T_scan the scanner's scan time. Ties go to
+  /// the earlier one (more votes). A near view that sees fewer targets wins over a far one when
+  /// it gathers them faster.
+  kTravel,
+};
+
+/// "paper" or "travel"; false for another name.
+bool view_order_from_name(const std::string& name, ViewOrder* out);
+const char* to_string(ViewOrder order);
+
 struct PathSearchConfig {
   /// Q_um is capped at this many configurations (the best candidates' first).
   std::size_t max_unknown_configs = 256;
+  ViewOrder order = ViewOrder::kPaper;
+  /// kTravel: how many reachable view configurations are weighed, >= 1.
+  std::size_t max_weighed = 16;
+  /// kTravel: the arm's limits at its speed scale (RobotConfig::scaled_rate_limits()) and the
+  /// scanner's scan time, seconds.
+  JointRateLimits limits = RobotConfig::default_rate_limits();
+  double scan_time_s = 1.0;
 };
 
 class PathSearchStage final : public Stage {

@@ -90,6 +90,12 @@ int main(int argc, char** argv) {
                      "After each scan, re-estimate the poses of all the scans that saw the object "
                      "together (multi-view refinement) and integrate the model again at them; "
                      "give it again with --resume");
+  scan_cmd->add_option("--view-order", scan.view_order,
+                       "Among the reachable modeling views that clear the 15% rule, take the one "
+                       "with the most targets per second of robot time (travel) or the most "
+                       "targets (paper)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"travel", "paper"}));
   scan_cmd->add_flag("--no-path-simplify{false}", scan.simplify_paths,
                      "Execute the roadmap's paths as they are (the paper's), without shortening "
                      "them within the known-free space first");

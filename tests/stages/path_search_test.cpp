@@ -2,11 +2,15 @@
 // an oracle.
 
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "schemas/robot_config.h"
+#include "stages/buffer_keys.h"
 #include "stages/path_search.h"
+#include "stages/sbic_prm.h"
 
 namespace insitu {
 namespace {
@@ -70,6 +74,66 @@ TEST(PathFromRobot, StartsAtTheReportedConfigurationWithoutRepeats) {
   ASSERT_EQ(path.size(), 3u);
   EXPECT_EQ(path[0], reported);
   EXPECT_EQ(path_from_robot(nodes[0], nodes).size(), 2u);
+}
+
+// Two reachable views in free space: A with 100 votes 3 rad away on the base joint, B with 60
+// votes 0.3 rad away. The paper's order takes A (more votes). The travel order weighs votes per
+// second of robot time: at the UR5e's limits at speed scale 0.5 (pi/2 rad/s, 1.25 rad/s^2) and
+// a 1 s scan, B's direct move takes 2 sqrt(0.3 / 1.25) = 0.98 s (60 / 1.98 = 30 a second) and
+// A's at least 3 / (pi/2) + (pi/2) / 1.25 = 3.17 s (100 / 4.17 = 24 a second): it takes B.
+TEST(PathSearchStage, TheTravelOrderWeighsVotesByRobotTime) {
+  RobotConfig robot;
+  ASSERT_TRUE(robot_preset("ur5e", &robot));
+  const SlabOracle free_everywhere(100, 101);
+  SbicPrmConfig prm_config;
+  prm_config.num_samples = 1;  // the nodes below connect directly (free everywhere)
+  auto prm = std::make_shared<SbicPrm>(robot, prm_config);
+  prm->build(free_everywhere, Parallelism{1});
+  const JointVector home = {0.5, -1.4, 1.6, -1.8, -1.6, 0.0};
+  JointVector far = home, near = home;
+  far[0] += 3.0;
+  near[0] += 0.3;
+
+  BufferStore buffers;
+  ViewCandidates& views = buffers.emplace(buffer::kViews);
+  views.views.resize(2);
+  views.views[0].votes = 100;
+  views.views[1].votes = 60;
+  views.targets = 200;
+  ViewConfigSet& configs = buffers.emplace(buffer::kViewConfigs);
+  configs.configs.resize(2);
+  configs.configs[0].view = 0;
+  configs.configs[0].q_rad = far;
+  configs.configs[1].view = 1;
+  configs.configs[1].q_rad = near;
+  configs.views_examined = 2;
+  Roadmap& roadmap = buffers.emplace(buffer::kRoadmap);
+  roadmap.prm = prm;
+  roadmap.oracle = &free_everywhere;
+  roadmap.robot_node = prm->add_node(home, free_everywhere);
+  roadmap.view_config_nodes = {prm->add_node(far, free_everywhere),
+                               prm->add_node(near, free_everywhere)};
+  ASSERT_TRUE(prm->shortest_path(roadmap.robot_node, roadmap.view_config_nodes[0]));
+  ASSERT_TRUE(prm->shortest_path(roadmap.robot_node, roadmap.view_config_nodes[1]));
+  buffers.emplace(buffer::kRobotState).q_rad = home;
+  buffers.emplace(buffer::kPlan);
+
+  PathSearchConfig config;
+  config.limits = robot.scaled_rate_limits();
+  config.scan_time_s = 1.0;
+  config.order = ViewOrder::kPaper;
+  PathSearchStage(config).run(buffers);
+  EXPECT_EQ(buffers.get(buffer::kPlan).view, 0);
+  config.order = ViewOrder::kTravel;
+  PathSearchStage(config).run(buffers);
+  const Plan& plan = buffers.get(buffer::kPlan);
+  EXPECT_EQ(plan.view, 1);
+  EXPECT_EQ(plan.kind, PlanKind::kModeling);
+  EXPECT_NE(plan.detail.find("the best of 2 reachable"), std::string::npos) << plan.detail;
+  // With B's votes below A's rate (under 24 a second), A wins again.
+  buffers.get(buffer::kViews).views[1].votes = 40;
+  PathSearchStage(config).run(buffers);
+  EXPECT_EQ(buffers.get(buffer::kPlan).view, 0);
 }
 
 }  // namespace
