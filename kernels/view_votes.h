@@ -116,7 +116,7 @@ class ViewVoter {
   /// (sphere, ip) row; tasks take rows from a shared counter), so no two tasks write the same
   /// counter and the result does not depend on parallelism.threads. Allocates only when n, the
   /// map's size, the thread count or the sphere count grows past an earlier call's (and builds
-  /// the pattern table, ~10 ms, on the first call and when fov_rad changes).
+  /// the pattern table on the first call and when fov_rad changes).
   /// @throws std::invalid_argument if !config.is_valid().
   ViewVoteStats vote(std::size_t n, const float* position_W, const float* normal_W,
                      const VoxelGrid& map, const ViewSpace& space, const ViewVoteConfig& config,
