@@ -21,7 +21,8 @@ namespace insitu {
 
 /// The rest-to-rest time of the straight segment from `from` to `to`, seconds (0 when they are
 /// equal).
-double segment_time_s(const JointVector& from, const JointVector& to, const JointRateLimits& limits);
+double segment_time_s(const JointVector& from, const JointVector& to,
+                      const JointRateLimits& limits);
 
 /// The time at which the arm is at each waypoint, seconds from the start: times[0] = 0, then
 /// the running sum of segment_time_s(). Empty for an empty path.

@@ -114,7 +114,8 @@ void PathSearchStage::run(BufferStore& buffers) {
                   std::to_string(views.targets) + " targets";
     if (config_.order == ViewOrder::kTravel) {
       char text[120];
-      std::snprintf(text, sizeof text, "; %.1f targets per second of robot time, %.1f s, the best of %zu reachable",
+      std::snprintf(text, sizeof text,
+                    "; %.1f targets per second of robot time, %.1f s, the best of %zu reachable",
                     best_utility, best_time_s, weighed);
       plan.detail += text;
     }

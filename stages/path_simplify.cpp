@@ -31,7 +31,9 @@ class OracleValidity final : public ThreeStateValidityChecker {
  public:
   OracleValidity(const ob::SpaceInformationPtr& si, const ConfigOracle& oracle)
       : ThreeStateValidityChecker(si), oracle_(&oracle) {}
-  ConfigCheck status(const ob::State* state) const override { return oracle_->check(joints_of(state)); }
+  ConfigCheck status(const ob::State* state) const override {
+    return oracle_->check(joints_of(state));
+  }
 
  private:
   const ConfigOracle* oracle_;
@@ -41,7 +43,8 @@ class OracleValidity final : public ThreeStateValidityChecker {
 /// after s1 (s1 itself is the caller's) is free.
 class StepMotionValidator final : public ob::MotionValidator {
  public:
-  StepMotionValidator(const ob::SpaceInformationPtr& si, const ConfigOracle& oracle, double max_step_rad)
+  StepMotionValidator(const ob::SpaceInformationPtr& si, const ConfigOracle& oracle,
+                      double max_step_rad)
       : ob::MotionValidator(si), oracle_(&oracle), max_step_rad_(max_step_rad) {}
   bool checkMotion(const ob::State* s1, const ob::State* s2) const override {
     const bool ok = for_each_path_step({joints_of(s1), joints_of(s2)}, max_step_rad_,
@@ -72,7 +75,9 @@ class StepMotionValidator final : public ob::MotionValidator {
   }
 
  private:
-  bool is_free(const JointVector& q) const { return oracle_->check(q).status == ConfigStatus::kFree; }
+  bool is_free(const JointVector& q) const {
+    return oracle_->check(q).status == ConfigStatus::kFree;
+  }
   const ConfigOracle* oracle_;
   double max_step_rad_;
 };
@@ -81,7 +86,8 @@ class StepMotionValidator final : public ob::MotionValidator {
 /// OMPL's process-wide seed generator; ompl::RNG::setLocalSeed restarts it).
 class SeededPathSimplifier final : public og::PathSimplifier {
  public:
-  SeededPathSimplifier(const ob::SpaceInformationPtr& si, std::uint32_t seed) : og::PathSimplifier(si) {
+  SeededPathSimplifier(const ob::SpaceInformationPtr& si, std::uint32_t seed)
+      : og::PathSimplifier(si) {
     rng_.setLocalSeed(seed);
   }
 };
@@ -155,7 +161,8 @@ SimplifyResult simplify_path(const std::vector<JointVector>& path_rad, const Rob
   std::vector<JointVector> out;
   for (std::size_t i = 0; i < path.getStateCount(); ++i) out.push_back(joints_of(path.getState(i)));
   // The ends are the input's, bit for bit (the simplifier keeps them; make it a contract).
-  if (out.size() < 2 || out.front() != path_rad.front() || out.back() != path_rad.back()) return result;
+  if (out.size() < 2 || out.front() != path_rad.front() || out.back() != path_rad.back())
+    return result;
   const double after = length_rad(out);
   // The whole result against the map, step by step from the arm's configuration on, before it
   // replaces the input.
