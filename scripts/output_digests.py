@@ -9,10 +9,13 @@ committed in tests/pipeline/output_digests.json.
 
   scripts/output_digests.py --insitu build/bin/insitu --check    # exit 1 on any difference
   scripts/output_digests.py --insitu build/bin/insitu --update   # rewrite the committed file
+  scripts/output_digests.py --check-run mug OUT   # a finished run's OUT against mug's digests
 
 The committed file changes only in a commit whose message says which output changed and why.
 The runs are deterministic at any thread count (contract section 3), so --threads does not
-enter the digests; CTest runs --check (tests/CMakeLists.txt).
+enter the digests. CTest checks them with --check-run: the ScanLoop tests that run each bundled
+scene at seed 1 with the default options (tests/pipeline/scan_loop_test.cpp) check their own
+outputs, so the scenes are not run twice.
 """
 
 import argparse
@@ -56,6 +59,10 @@ def digests_of_run(insitu: str, scene: pathlib.Path, work: pathlib.Path, threads
     run = subprocess.run(command, capture_output=True, text=True)
     if run.returncode != 0:
         sys.exit(f"output_digests: {' '.join(command)} exited {run.returncode}:\n{run.stderr}")
+    return digests_of_outputs(out)
+
+
+def digests_of_outputs(out: pathlib.Path) -> dict:
     digests = {name: sha256((out / name).read_bytes()) for name in FILES}
     digests["report.json scans"] = report_digest(out / "report.json")
     return digests
@@ -63,22 +70,34 @@ def digests_of_run(insitu: str, scene: pathlib.Path, work: pathlib.Path, threads
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--insitu", required=True, help="path of the insitu program")
+    parser.add_argument("--insitu", help="path of the insitu program (--check, --update)")
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--check", action="store_true")
     mode.add_argument("--update", action="store_true")
+    mode.add_argument("--check-run", nargs=2, metavar=("SCENE", "OUT"),
+                      help="check the outputs of a finished `scan` of bundled scene SCENE "
+                           "(seed 1, default options) in folder OUT")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
+    if not args.check_run and not args.insitu:
+        parser.error("--check and --update need --insitu")
 
-    scenes = sorted(SCENES.glob("*.json"))
-    with tempfile.TemporaryDirectory(prefix="insitu_digests_") as tmp:
-        found = {s.stem: digests_of_run(args.insitu, s, pathlib.Path(tmp), args.threads)
-                 for s in scenes}
+    if args.check_run:
+        scene, out = args.check_run
+        found = {scene: digests_of_outputs(pathlib.Path(out))}
+    else:
+        scenes = sorted(SCENES.glob("*.json"))
+        with tempfile.TemporaryDirectory(prefix="insitu_digests_") as tmp:
+            found = {s.stem: digests_of_run(args.insitu, s, pathlib.Path(tmp), args.threads)
+                     for s in scenes}
     if args.update:
         DIGESTS.write_text(json.dumps(found, indent=2, sort_keys=True) + "\n")
         print(f"output_digests: wrote {DIGESTS.relative_to(ROOT)} ({len(found)} scenes)")
         return 0
     expected = json.loads(DIGESTS.read_text())
+    if args.check_run:
+        scene = args.check_run[0]
+        expected = {scene: expected[scene]} if scene in expected else {}
     differences = []
     for scene in sorted(set(expected) | set(found)):
         if scene not in found or scene not in expected:

@@ -62,13 +62,6 @@ foreach(source ${test_sources})
 endforeach()
 
 # The outputs of the bundled scenes at seed 1 (model.ply, mesh.ply, workspace.bt and the scans
-# of report.json, times aside) against the digests committed in tests/pipeline/
-# output_digests.json: a refactoring commit leaves them as they are (scripts/output_digests.py).
-# The full Release build only: the sanitizer builds register a subset of the test programs.
-if(INSITU_TEST_FILTER STREQUAL "" AND NOT INSITU_SANITIZER)
-  find_package(Python3 REQUIRED COMPONENTS Interpreter)
-  add_test(NAME pipeline_output_digests
-    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/output_digests.py
-            --insitu $<TARGET_FILE:insitu> --check)
-  set_tests_properties(pipeline_output_digests PROPERTIES TIMEOUT 900)
-endif()
+# of report.json, times aside) are checked against the digests committed in tests/pipeline/
+# output_digests.json by the ScanLoop tests that run those scenes (scan_loop_test.cpp, through
+# scripts/output_digests.py --check-run), so that no scene runs twice.

@@ -160,6 +160,13 @@ void expect_full_run(const std::string& name, double min_coverage = 0.95,
        {"model.ply", "mesh.ply", "workspace.bt", "trace.json", "report.html", "dataset/dataset.json"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
 
+  // The outputs a refactoring must not change, against the digests committed for this bundled
+  // scene at seed 1 with the default options (scripts/output_digests.py, which updates them).
+  const testing::Outcome digests =
+      testing::run_command("python3 " + std::string(INSITU_SOURCE_DIR) +
+                           "/scripts/output_digests.py --check-run " + name + " " + out.string());
+  EXPECT_EQ(digests.status, 0) << digests.output;
+
   // The mesh does not depend on the heap: the written model, meshed again here after the heap
   // is churned (the run's meshing saw another heap), on this thread and on another, gives the
   // written mesh.

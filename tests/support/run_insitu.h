@@ -15,9 +15,9 @@ struct Outcome {
   std::string output;  // stdout and stderr together
 };
 
-/// `args` is appended to the binary's path as shell words.
-inline Outcome run_insitu(const std::string& args) {
-  const std::string command = std::string(INSITU_BINARY) + " " + args + " 2>&1";
+/// Runs `command` through the shell, stdout and stderr together.
+inline Outcome run_command(const std::string& shell_command) {
+  const std::string command = shell_command + " 2>&1";
   Outcome outcome;
   std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(command.c_str(), "r"), pclose);
   std::array<char, 4096> buffer{};
@@ -25,6 +25,11 @@ inline Outcome run_insitu(const std::string& args) {
   const int raw = pclose(pipe.release());
   outcome.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
   return outcome;
+}
+
+/// `args` is appended to the binary's path as shell words.
+inline Outcome run_insitu(const std::string& args) {
+  return run_command(std::string(INSITU_BINARY) + " " + args);
 }
 
 }  // namespace insitu::testing
