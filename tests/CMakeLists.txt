@@ -65,3 +65,10 @@ endforeach()
 # of report.json, times aside) are checked against the digests committed in tests/pipeline/
 # output_digests.json by the ScanLoop tests that run those scenes (scan_loop_test.cpp, through
 # scripts/output_digests.py --check-run), so that no scene runs twice.
+
+# The redesign's size bounds (issue 18): no source file of kernels/, stages/ or pipeline/ over
+# 700 lines, run_scan at most 100 (scripts/check_sizes.py).
+if(INSITU_TEST_FILTER STREQUAL "" AND NOT INSITU_SANITIZER)
+  find_package(Python3 REQUIRED COMPONENTS Interpreter)
+  add_test(NAME source_sizes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_sizes.py)
+endif()
