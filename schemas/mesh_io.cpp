@@ -572,6 +572,18 @@ void refuse_ply_counts_beyond_data(std::string_view bytes, const std::string& na
   }
 }
 
+/// `bytes` as assimp is to read them: the PLY inputs assimp 5.2 misreads refused (the refuse_ply_*
+/// checks above, each a no-op for bytes that are not PLY), binary PLY data padded
+/// (pad_binary_ply), and the counts checked against the data assimp will see.
+std::string ply_bytes_for_assimp(std::string_view bytes, const std::string& name) {
+  refuse_ply_after_line_end(bytes, name);
+  refuse_ply_without_end_header(bytes, name);
+  refuse_ply_repeated_elements(bytes, name);
+  std::string padded = pad_binary_ply(std::string(bytes), name);
+  refuse_ply_counts_beyond_data(padded, name);
+  return padded;
+}
+
 /// The file's bytes if it begins like a PLY file (assimp reads such a file whole anyway),
 /// else its first bytes only; what refuse_ply_without_end_header needs. Also whole when it
 /// begins with a line end, for refuse_ply_after_line_end.
@@ -814,11 +826,7 @@ PointSet points_of(const aiScene& scene, const std::string& name) {
 template <typename Read>
 PointSet points_from_bytes(std::string_view bytes, const std::string& name, Read read) {
   if (const std::optional<OwnCloudLayout> layout = own_cloud_layout(bytes)) return read_own_cloud(bytes, *layout, name);
-  refuse_ply_after_line_end(bytes, name);
-  refuse_ply_without_end_header(bytes, name);
-  refuse_ply_repeated_elements(bytes, name);
-  const std::string padded = pad_binary_ply(std::string(bytes), name);
-  refuse_ply_counts_beyond_data(padded, name);
+  const std::string padded = ply_bytes_for_assimp(bytes, name);
   MeshImporter importer;
   return points_of(*read_with(importer.get(), name, [&](Assimp::Importer* i) { return read(i, padded); }),
                    name);
@@ -850,19 +858,16 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
                                             "' (expected .ply, .obj, .stl, .off, .gltf, .glb or .dae)");
   }
   const std::string head = head_or_whole_ply(file);
-  refuse_ply_after_line_end(head, file.string());
-  refuse_ply_without_end_header(head, file.string());
-  refuse_ply_repeated_elements(head, file.string());
+  // Padding applies to "ply" only: "PLY" (assimp reads it from the file, unpadded) and the
+  // other formats' heads come back as they are.
+  const std::string bytes = ply_bytes_for_assimp(head, file.string());
   MeshImporter importer;
   if (head.rfind("ply", 0) == 0) {  // the whole file: read from memory, padded if need be
-    const std::string bytes = pad_binary_ply(head, file.string());
-    refuse_ply_counts_beyond_data(bytes, file.string());
     const aiScene* scene = read_with(importer.get(), file.string(), [&](Assimp::Importer* i) {
       return i->ReadFileFromMemory(bytes.data(), bytes.size(), kMeshSteps, "ply");
     });
     return flatten(*scene, file.string(), scale);
   }
-  refuse_ply_counts_beyond_data(head, file.string());  // "PLY": assimp reads it unpadded
   const aiScene* scene = read_with(importer.get(), file.string(), [&](Assimp::Importer* i) {
     return i->ReadFile(file.string(), kMeshSteps);
   });
@@ -871,11 +876,7 @@ TriangleMesh load_mesh(const std::filesystem::path& file, double scale) {
 
 TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& format,
                                    const std::string& name, double scale) {
-  refuse_ply_after_line_end(bytes, name);
-  refuse_ply_without_end_header(bytes, name);
-  refuse_ply_repeated_elements(bytes, name);
-  const std::string padded = pad_binary_ply(std::string(bytes), name);
-  refuse_ply_counts_beyond_data(padded, name);
+  const std::string padded = ply_bytes_for_assimp(bytes, name);
   MeshImporter importer;
   const aiScene* scene = read_with(importer.get(), name, [&](Assimp::Importer* i) {
     return i->ReadFileFromMemory(padded.data(), padded.size(), kMeshSteps, format.c_str());
