@@ -35,13 +35,21 @@ double median_of_sorted(const std::vector<double>& sorted) {
 
 }  // namespace
 
+RobotTime robot_time(const std::vector<ScanRecord>& scans) {
+  RobotTime t;
+  t.timed = !scans.empty();
+  for (const ScanRecord& s : scans) {
+    t.timed = t.timed && s.motion_s && s.scan_s;
+    t.motion_s += s.motion_s.value_or(0.0);
+    t.scan_s += s.scan_s.value_or(0.0);
+  }
+  return t;
+}
+
 nlohmann::ordered_json to_json(const RunReport& report) {
   using json = nlohmann::ordered_json;
   json scans = json::array();
   double total_path_rad = 0.0;
-  // Robot time is summed only when every scan says how long it took.
-  double total_motion_s = 0.0, total_scan_s = 0.0;
-  bool timed = !report.scans.empty();
   int modeling = 0;
   int exploration = 0;
   // The worst registration error of the scans whose points joined the model (the model grew):
@@ -94,12 +102,6 @@ nlohmann::ordered_json to_json(const RunReport& report) {
     if (!s.why.empty()) record["why"] = s.why;
     scans.push_back(std::move(record));
     total_path_rad += s.path_length_rad;
-    if (s.motion_s && s.scan_s) {
-      total_motion_s += *s.motion_s;
-      total_scan_s += *s.scan_s;
-    } else {
-      timed = false;
-    }
     modeling += s.kind == ScanKind::kModeling ? 1 : 0;
     exploration += s.kind == ScanKind::kExploration ? 1 : 0;
   }
@@ -143,10 +145,10 @@ nlohmann::ordered_json to_json(const RunReport& report) {
                  {"path_length_rad", total_path_rad},
                  {"compute", compute},
                  {"roadmap", roadmap}};
-  if (timed) {
-    totals["motion_s"] = total_motion_s;
-    totals["scan_s"] = total_scan_s;
-    totals["robot_time_s"] = total_motion_s + total_scan_s;
+  if (const RobotTime robot = robot_time(report.scans); robot.timed) {
+    totals["motion_s"] = robot.motion_s;
+    totals["scan_s"] = robot.scan_s;
+    totals["robot_time_s"] = robot.motion_s + robot.scan_s;
   }
   if (worst_object_m)
     totals["max_registration_error"] = {{"object_mm", *worst_object_m * 1e3},

@@ -126,6 +126,14 @@ struct RunReport {
   std::optional<int> resumed_scans;
 };
 
+/// The run's robot time: the sums of its scans' motion_s and scan_s. Known (`timed`) only when
+/// every scan says both (a dataset recorded before robot time does not).
+struct RobotTime {
+  bool timed = false;
+  double motion_s = 0.0, scan_s = 0.0;
+};
+RobotTime robot_time(const std::vector<ScanRecord>& scans);
+
 nlohmann::ordered_json to_json(const RunReport& report);
 
 /// Writes report.json atomically (schemas/atomic_file.h).

@@ -117,16 +117,13 @@ std::string plots(const RunReport& report) {
 
 std::string summary(const RunReport& report) {
   int modeling = 0, exploration = 0;
-  double path_rad = 0, motion_s = 0, scan_s = 0;
-  bool timed = !report.scans.empty();
+  double path_rad = 0;
   for (const ScanRecord& s : report.scans) {
     modeling += s.kind == ScanKind::kModeling;
     exploration += s.kind == ScanKind::kExploration;
     path_rad += s.path_length_rad;
-    timed = timed && s.motion_s && s.scan_s;
-    motion_s += s.motion_s.value_or(0.0);
-    scan_s += s.scan_s.value_or(0.0);
   }
+  const RobotTime robot = robot_time(report.scans);
   std::vector<double> sorted = report.compute_ms;
   std::sort(sorted.begin(), sorted.end());
   std::ostringstream out;
@@ -139,9 +136,10 @@ std::string summary(const RunReport& report) {
   }
   if (report.planner != "process") {
     out << "<dt>path length</dt><dd>" << fixed(path_rad, 2) << " rad (joint space)</dd>\n";
-    if (timed)
-      out << "<dt>robot time</dt><dd>" << fixed(motion_s + scan_s, 1) << " s (" << fixed(motion_s, 1)
-          << " s moving, " << fixed(scan_s, 1) << " s scanning)</dd>\n";
+    if (robot.timed)
+      out << "<dt>robot time</dt><dd>" << fixed(robot.motion_s + robot.scan_s, 1) << " s ("
+          << fixed(robot.motion_s, 1) << " s moving, " << fixed(robot.scan_s, 1)
+          << " s scanning)</dd>\n";
     out << "<dt>safety</dt><dd>" << report.safety.collisions << " collisions, minimum clearance "
         << fixed(report.safety.min_clearance_m, 3) << " m over " << report.checked_configurations
         << " configurations</dd>\n";

@@ -100,15 +100,15 @@ RobotConfig robot_from_json(const json& j, const std::string& file) {
           ? deg_to_rad(number(j["joint_noise_deg"], file, "/robot/joint_noise_deg"))
           : RobotConfig{}.joint_noise_rad;
 
-  const auto per_joint = [&](const char* key, JointVector* out, double scale) {
+  // Six limits in degrees per second (squared), as radians.
+  const auto per_joint_deg = [&](const char* key, JointVector* out_rad) {
     if (!j.contains(key)) return;
     for (std::size_t i = 0; i < 6; ++i)
-      (*out)[i] = scale * number(j[key].at(i), file, "/robot/" + std::string(key) + "/" +
-                                                         std::to_string(i));
+      (*out_rad)[i] = deg_to_rad(
+          number(j[key].at(i), file, "/robot/" + std::string(key) + "/" + std::to_string(i)));
   };
-  per_joint("joint_speed_limits_deg_s", &robot.rate_limits.velocity_rad_s, kPi / 180.0);
-  per_joint("joint_acceleration_limits_deg_s2", &robot.rate_limits.acceleration_rad_s2,
-            kPi / 180.0);
+  per_joint_deg("joint_speed_limits_deg_s", &robot.rate_limits.velocity_rad_s);
+  per_joint_deg("joint_acceleration_limits_deg_s2", &robot.rate_limits.acceleration_rad_s2);
   if (j.contains("speed_scale")) robot.speed_scale = number(j["speed_scale"], file, "/robot/speed_scale");
 
   if (j.contains("home_deg")) {

@@ -35,10 +35,12 @@ class RecordStage final : public Stage {
   std::vector<std::string> writes() const override { return buffer_names(buffer::kRecorded); }
   void run(BufferStore& buffers) override {
     ScanOrigin origin = buffers.get(buffer::kScanOrigin);
-    origin.path_length_rad = buffers.get(buffer::kMotion).path_length_rad;
-    origin.motion_s = buffers.get(buffer::kMotion).duration_s;
-    origin.scan_s = buffers.get(buffer::kTaken).duration_s;
-    writer_->add(buffers.get(buffer::kTaken), origin);
+    const MotionResult& motion = buffers.get(buffer::kMotion);
+    const Scan& taken = buffers.get(buffer::kTaken);
+    origin.path_length_rad = motion.path_length_rad;
+    origin.motion_s = motion.duration_s;
+    origin.scan_s = taken.duration_s;
+    writer_->add(taken, origin);
     buffers.get(buffer::kRecorded).count = static_cast<int>(writer_->dataset().scans.size());
   }
 
