@@ -24,16 +24,17 @@ import struct
 import sys
 
 # Public Universal Robots DH parameters (standard DH): a [m], d [m], alpha [deg]; the capsule
-# radii are those of schemas/robot_presets.cpp.
+# radii and the default home (used where a scene gives no home_deg) are those of
+# schemas/robot_presets.cpp.
 UR_DH = {
     "ur5e": {"a": [0.0, -0.425, -0.3922, 0.0, 0.0, 0.0],
              "d": [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996],
              "link_radius_m": [0.075, 0.070, 0.060, 0.050, 0.050, 0.045],
-             "reach_m": 0.85},
+             "reach_m": 0.85, "home_deg": [0.0, -80.0, -120.0, -25.0, 90.0, 0.0]},
     "ur10e": {"a": [0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0],
               "d": [0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655],
               "link_radius_m": [0.085, 0.080, 0.070, 0.060, 0.060, 0.050],
-              "reach_m": 1.3},
+              "reach_m": 1.3, "home_deg": [0.0, -80.0, -120.0, -25.0, 90.0, 0.0]},
 }
 UR_ALPHA_DEG = [90.0, 0.0, 0.0, 90.0, -90.0, 0.0]
 SCANNER_RADIUS_M = 0.04  # the scanner body, taken as a ball at its origin
@@ -214,10 +215,19 @@ def view_to(X_WS, target):
 
 
 def check_scene(path):
-    problems = []
     with open(path) as f:
         scene = json.load(f)
-    scene_dir = os.path.dirname(os.path.abspath(path))
+    return check_scene_data(scene, os.path.dirname(os.path.abspath(path)))
+
+
+def check_scene_data(scene, scene_dir, require_view=True, log=print, facts=None):
+    """The checks of check_scene() on a parsed scene whose mesh paths are relative to scene_dir.
+    Returns the problems (empty if none) and prints the numbers through `log`. Without
+    require_view the home need not look at the object_bbox (everything else is checked).
+    `facts`, if given, is a dict that receives the home's numbers: "clearance_m" (apart from
+    the base's support), "view_dist_m", "view_angle_deg" (the bbox centre off the scanner axis)
+    and "view_blocked" (an obstacle on the line of sight)."""
+    problems = []
 
     def need(cond, msg):
         if not cond:
@@ -234,7 +244,7 @@ def check_scene(path):
 
     preset = robot["preset"]
     X_WB = pose_matrix(robot.get("base"))
-    q = robot["home_deg"]
+    q = robot.get("home_deg", UR_DH[preset]["home_deg"])
     ws_lo, ws_hi, res = scene["workspace"]["min"], scene["workspace"]["max"], scene["workspace"]["resolution_m"]
     bb_lo, bb_hi = scene["object_bbox"]["min"], scene["object_bbox"]["max"]
     cells = [round((ws_hi[a] - ws_lo[a]) / res) for a in range(3)]
@@ -252,7 +262,7 @@ def check_scene(path):
             need(lo[a] >= bb_lo[a] - (0.01 if a == 2 else 0.0) and hi[a] <= bb_hi[a],
                  f"{o.where} pokes out of object_bbox on axis {a}: {fmt(lo)}..{fmt(hi)}")
         margin = min(min(lo[a] - bb_lo[a], bb_hi[a] - hi[a]) for a in range(2))
-        print(f"  {o.where} ({o.kind}) aabb {fmt(lo)}..{fmt(hi)}; xy margin to object_bbox {margin:.3f} m")
+        log(f"  {o.where} ({o.kind}) aabb {fmt(lo)}..{fmt(hi)}; xy margin to object_bbox {margin:.3f} m")
     for o in obstacles:
         lo, hi = o.world_aabb()
         need(not aabb_overlap(lo, hi, bb_lo, bb_hi), f"{o.where} ({o.kind}) overlaps object_bbox")
@@ -266,11 +276,13 @@ def check_scene(path):
     dist, ang = view_to(X_WS, centre)
     corner_ang = max(view_to(X_WS, [(bb_lo, bb_hi)[(c >> a) & 1][a] for a in range(3)])[1] for c in range(8))
     fov_half = scanner.get("fov_deg", 45.0) / 2.0
-    need(ang <= 15.0, f"bbox centre {ang:.1f} deg off the scanner axis")
-    need(0.3 <= dist <= 1.5, f"bbox centre {dist:.2f} m from the scanner")
+    if require_view:
+        need(ang <= 15.0, f"bbox centre {ang:.1f} deg off the scanner axis")
+        need(0.3 <= dist <= 1.5, f"bbox centre {dist:.2f} m from the scanner")
+        for o in obstacles:
+            need(not o.segment_blocked(eye, centre),
+                 f"{o.where} blocks the line of sight to the bbox centre")
     need(0.0 < X_WB[2][3] + 1e-9 or abs(X_WB[2][3]) < 1e-9, "base below the floor")
-    for o in obstacles:
-        need(not o.segment_blocked(eye, centre), f"{o.where} blocks the line of sight to the bbox centre")
 
     radii = UR_DH[preset]["link_radius_m"]
     # the base stands on its support (the floor or a pedestal): link 1's pillar may touch it
@@ -299,26 +311,39 @@ def check_scene(path):
         if o not in support and c < min_other[0]:
             min_other = (c, f"scanner to {o.where} ({o.kind})")
     need(min_clear[0] > 0.03, f"home clearance {min_clear[0]:.3f} m ({min_clear[1]}) below 3 cm")
+    if facts is not None:
+        facts.update(clearance_m=min_other[0], view_dist_m=dist, view_angle_deg=ang,
+                     view_blocked=any(o.segment_blocked(eye, centre) for o in obstacles))
     wrist = [frames[4][i][3] for i in range(3)]
     shoulder = [frames[1][i][3] for i in range(3)]
     wrist_reach = math.sqrt(sum((wrist[i] - shoulder[i]) ** 2 for i in range(3)))
 
-    print(f"  robot {preset} base {fmt(base)}, home_deg {q}")
-    print(f"  scanner at home: xyz {fmt(eye)}, +z axis {fmt(axis)}")
-    print(f"  bbox centre {fmt(centre)}: {dist:.3f} m away, {ang:.2f} deg off axis "
+    log(f"  robot {preset} base {fmt(base)}, home_deg {q}")
+    log(f"  scanner at home: xyz {fmt(eye)}, +z axis {fmt(axis)}")
+    log(f"  bbox centre {fmt(centre)}: {dist:.3f} m away, {ang:.2f} deg off axis "
           f"(bbox corners up to {corner_ang:.1f} deg; fov half-angle {fov_half:.1f})")
-    print(f"  home clearance {min_clear[0]:.3f} m ({min_clear[1]}); apart from the base's support "
+    log(f"  home clearance {min_clear[0]:.3f} m ({min_clear[1]}); apart from the base's support "
           f"{min_other[0]:.3f} m ({min_other[1]})")
-    print(f"  wrist {wrist_reach:.2f} m from "
+    log(f"  wrist {wrist_reach:.2f} m from "
           f"shoulder (reach {UR_DH[preset]['reach_m']} m)")
-    print(f"  workspace {cells[0]}x{cells[1]}x{cells[2]} = {cells[0] * cells[1] * cells[2] / 1e6:.2f} M voxels")
+    log(f"  workspace {cells[0]}x{cells[1]}x{cells[2]} = {cells[0] * cells[1] * cells[2] / 1e6:.2f} M voxels")
     return problems
 
 
 def aim(path, eye, seed_deg):
-    """Damped least squares from seed_deg: scanner origin at `eye`, +z through the bbox centre."""
+    """Prints the home_deg of aim_scene() for the scene file at `path`."""
     with open(path) as f:
         scene = json.load(f)
+    q, r = aim_scene(scene, eye, seed_deg)
+    print("residual", fmt(r, 5))
+    print("home_deg", [round(v, 1) for v in q])
+    return q
+
+
+def aim_scene(scene, eye, seed_deg):
+    """Damped least squares from seed_deg: scanner origin at `eye`, +z through the bbox centre.
+    Returns the joint angles (deg, wrapped to [-180, 180)) and the final residual (metres for
+    the position, 0.3 x the axis error, 0.1 x the scanner +x's height)."""
     robot, mount = scene["robot"], scene["scanner"].get("mount")
     X_WB = pose_matrix(robot.get("base"))
     bb = scene["object_bbox"]
@@ -362,9 +387,7 @@ def aim(path, eye, seed_deg):
         if mx < 1e-6:
             break
     q = [((v + 180.0) % 360.0) - 180.0 for v in q]
-    print("residual", fmt(residual(q), 5))
-    print("home_deg", [round(v, 1) for v in q])
-    return q
+    return q, residual(q)
 
 
 def main():
