@@ -354,7 +354,28 @@ std::vector<CompareRun> compare_runs(const CompareOptions& options) {
   return runs;
 }
 
-int run_compare(const CompareOptions& options) {
+std::vector<fs::path> scene_files(const std::vector<fs::path>& scenes) {
+  std::vector<fs::path> files;
+  for (const fs::path& s : scenes) {
+    std::error_code ec;
+    if (!fs::is_directory(s, ec)) {
+      files.push_back(s);  // a file, or nothing: load_scene() names it
+      continue;
+    }
+    std::vector<fs::path> found;
+    for (fs::directory_iterator it(s, ec), end; !ec && it != end; it.increment(ec))
+      if (it->path().extension() == ".json" && it->is_regular_file()) found.push_back(it->path());
+    if (ec) throw InputError(s.string(), "scenes", "cannot read the folder: " + ec.message());
+    if (found.empty()) throw InputError(s.string(), "scenes", "a folder with no scene file (*.json) in it");
+    std::sort(found.begin(), found.end());
+    files.insert(files.end(), found.begin(), found.end());
+  }
+  return files;
+}
+
+int run_compare(const CompareOptions& given) {
+  CompareOptions options = given;
+  options.scenes = scene_files(given.scenes);
   const std::vector<std::string> known = view_planner_names();
   for (const std::string& p : options.planners)
     if (std::find(known.begin(), known.end(), p) == known.end())

@@ -117,8 +117,15 @@ struct CompareRun {
 };
 std::vector<CompareRun> compare_runs(const CompareOptions& options);
 
-/// Runs `insitu compare`. Returns the exit status: 0, or 1 if a run failed.
-/// @throws InputError for bad options (an unknown planner, no scene, seeds < 1).
+/// The scene files of `scenes` in order, where a folder stands for the *.json files directly in
+/// it, sorted by name (`insitu compare datasets/suite` runs the suite).
+/// @throws InputError(folder, "scenes", ...) for a folder that cannot be read or has no *.json.
+std::vector<std::filesystem::path> scene_files(const std::vector<std::filesystem::path>& scenes);
+
+/// Runs `insitu compare` on the scene_files() of options.scenes. Returns the exit status: 0, or
+/// 1 if a run failed.
+/// @throws InputError for bad options (an unknown planner, no scene, seeds < 1, a folder with
+/// no scene file).
 int run_compare(const CompareOptions& options);
 
 }  // namespace insitu

@@ -110,7 +110,8 @@ int main(int argc, char** argv) {
       "compare",
       "Run every scene x planner x seed as its own scan (OUT/runs/<scene>-<planner>-<seed>/), "
       "then write OUT/compare.md, compare.csv, runs.csv and a coverage plot per scene.");
-  compare_cmd->add_option("scenes", compare.scenes, "Scene files (JSON, contract section 2)");
+  compare_cmd->add_option("scenes", compare.scenes,
+                          "Scene files (JSON, contract section 2), or folders of them (their *.json)");
   compare_cmd->add_option("--planners", compare.planners, "Planners, comma-separated")
       ->delimiter(',')
       ->check(CLI::IsMember(insitu::view_planner_names()));

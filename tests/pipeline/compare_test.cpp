@@ -201,6 +201,39 @@ TEST_F(CompareCli, ListPrintsOneCommandPerRunAndRunsNothing) {
   EXPECT_EQ(testing::run_insitu("compare " + mug + " --planners nope --out " + (dir_ / "c").string()).status, 2);
 }
 
+// A folder stands for the *.json files directly in it, by name (datasets/suite is run as
+// `compare datasets/suite`); a folder without one is bad input naming the folder.
+TEST_F(CompareCli, AFolderStandsForItsSceneFiles) {
+  std::ifstream in(fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json");
+  nlohmann::json mug = nlohmann::json::parse(in);
+  mug["objects"][0]["mesh"]["file"] = (fs::path(INSITU_DATASETS_DIR) / "meshes/mug.ply").string();
+  const fs::path scenes = dir_ / "scenes", empty = dir_ / "empty";
+  fs::create_directories(scenes / "nested");
+  fs::create_directories(empty);
+  for (const char* name : {"b.json", "a.json", "nested/c.json"}) std::ofstream(scenes / name) << mug.dump();
+  std::ofstream(scenes / "README.md") << "not a scene\n";
+  std::ofstream(empty / "notes.txt") << "not a scene\n";
+
+  EXPECT_EQ(scene_files({scenes}), (std::vector<fs::path>{scenes / "a.json", scenes / "b.json"}));
+  const auto out = testing::run_insitu("compare " + scenes.string() + " --planners torabi --seeds 1 --out " +
+                                       (dir_ / "c").string() + " --list");
+  ASSERT_EQ(out.status, 0) << out.output;
+  std::vector<std::string> lines;
+  std::istringstream listed(out.output);
+  for (std::string line; std::getline(listed, line);) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 2u) << out.output;
+  EXPECT_NE(lines[0].find(" scan '" + (scenes / "a.json").string() + "'"), std::string::npos) << lines[0];
+  EXPECT_NE(lines[1].find(" scan '" + (scenes / "b.json").string() + "'"), std::string::npos) << lines[1];
+
+  const auto bad = testing::run_insitu("compare " + empty.string() + " --planners torabi --out " +
+                                       (dir_ / "c").string() + " --list");
+  EXPECT_EQ(bad.status, 2) << bad.output;
+  EXPECT_NE(bad.output.find(empty.string() + ": scenes: a folder with no scene file (*.json) in it"),
+            std::string::npos)
+      << bad.output;
+  EXPECT_FALSE(fs::exists(dir_ / "c"));
+}
+
 // A bad scene stops compare before any run, with exit 2 and the scene's own message, and nothing
 // written: a misspelt key, an object box out of the arm's reach, the arm at home in collision.
 TEST_F(CompareCli, BadSceneExitsTwoBeforeAnyRun) {
