@@ -52,7 +52,9 @@ POSE_KEYS = {"xyz", "rpy_deg"}
 
 
 def matmul(A, B):
-    return [[sum(A[i][k] * B[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+    # unrolled (make_suite.py calls this often); the sums are in the order sum() took them
+    return [[a[0] * B[0][j] + a[1] * B[1][j] + a[2] * B[2][j] + a[3] * B[3][j] for j in range(4)]
+            for a in A]
 
 
 def apply(T, p):

@@ -43,6 +43,10 @@ SUITE_DIR = os.path.normpath(os.path.join(HERE, "..", "datasets", "suite"))
 ASSIMP_MODELS = "/usr/share/assimp/models"
 
 HOME_CLEARANCE_M = 0.06  # the home's clearance, beyond check_scenes' 3 cm, for the home region
+# home_region_clearance()'s bound: the planners' margin (3 cm) and 3 cm for the grid points
+# between those it samples
+HOME_REGION_CLEARANCE_M = 0.06
+HOME_REGION_REPORT_M = 0.3  # home_region_clearance() reports at most this
 VIEW_DIST_M = 0.5        # the reach witness: a view of the box centre from this far
 MAX_DRAWS = 400
 
@@ -477,6 +481,76 @@ def draw_scene(rng, recipe, scene_dir):
     return scene, facts
 
 
+# The arm's capsules as kernels/arm_geometry.h builds them for the UR family (check_scenes.py's
+# stick figure leaves out the upper arm's and forearm's offset along the joint axes), with the
+# radii of schemas/robot_presets.cpp and the scanner housing behind the scanner's origin.
+CAPSULE_RADII_M = {"ur5e": [0.075, 0.070, 0.060, 0.050, 0.050, 0.045],
+                   "ur10e": [0.085, 0.080, 0.085, 0.060, 0.060, 0.050]}
+SCANNER_BODY_RADIUS_M, SCANNER_BODY_LENGTH_M = 0.04, 0.12
+
+
+def arm_capsules(preset, X_WB, mount, q_deg):
+    """[(a, b, radius)] in the world: shoulder housing, upper arm, forearm, wrists 1-3, scanner
+    (the shoulder column, which never moves and rests on the base's support, left out)."""
+    frames, _ = check_scenes.forward_kinematics(preset, X_WB, q_deg)
+    dh = check_scenes.UR_DH[preset]
+    r = CAPSULE_RADII_M[preset]
+    o = [[f[i][3] for i in range(3)] for f in frames]
+    z = [[f[i][2] for i in range(3)] for f in frames]
+
+    def add(p, k, v):
+        return [p[c] + k * v[c] for c in range(3)]
+
+    s, d6 = dh["d"][3], dh["d"][5]
+    X_WS = check_scenes.matmul(frames[6], check_scenes.pose_matrix(mount))
+    o_s, z_s = [X_WS[i][3] for i in range(3)], [X_WS[i][2] for i in range(3)]
+    rs = SCANNER_BODY_RADIUS_M
+    return [(o[1], add(o[1], s, z[1]), r[0]),
+            (add(o[1], s, z[1]), add(o[2], s, z[2]), r[1]),
+            (add(o[2], s, z[2]), o[4], r[2]),
+            (o[4], o[5], r[3]),
+            (o[5], add(o[5], d6 / 2.0, z[5]), r[4]),
+            (add(o[5], d6 / 2.0, z[5]), add(o[6], -min(r[5], d6 / 2.0), z[6]), r[5]),
+            (add(o_s, -(SCANNER_BODY_LENGTH_M - rs), z_s), add(o_s, -rs, z_s), rs)]
+
+
+def home_region_clearance(scene, scene_dir):
+    """The least clearance (metres; at most HOME_REGION_REPORT_M, and any value below
+    HOME_REGION_CLEARANCE_M) of arm_capsules(), sampled at 11 points each, from the scene's
+    shapes (a mesh as its box) over the corners and centres of the
+    joint box the planners assume free at the start (kernels/free_region.h: home +- 15 deg on
+    joints 1-3, +- 90 deg on joints 4 and 5): joints 1-3 at -15, 0, 15 deg and joints 4, 5 at
+    -90, -45, 0, 45, 90 deg from home."""
+    robot = scene["robot"]
+    preset = robot["preset"]
+    X_WB = check_scenes.pose_matrix(robot.get("base"))
+    home = robot.get("home_deg", check_scenes.UR_DH[preset]["home_deg"])
+    shapes = [check_scenes.Shape(s, scene_dir, "") for s in scene["objects"] + scene["obstacles"]]
+    shapes = [(o, o.world_aabb()) for o in shapes]
+    mount = scene["scanner"].get("mount")
+    least = HOME_REGION_REPORT_M  # clearances beyond it are not computed exactly
+    for d1 in (-15.0, 0.0, 15.0):
+        for d2 in (-15.0, 0.0, 15.0):
+            for d3 in (-15.0, 0.0, 15.0):
+                for d4 in (-90.0, -45.0, 0.0, 45.0, 90.0):
+                    for d5 in (-90.0, -45.0, 0.0, 45.0, 90.0):
+                        q = [home[0] + d1, home[1] + d2, home[2] + d3, home[3] + d4, home[4] + d5,
+                             home[5]]
+                        for a, b, r in arm_capsules(preset, X_WB, mount, q):
+                            for k in range(11):
+                                p = [a[c] + (b[c] - a[c]) * k / 10.0 for c in range(3)]
+                                for o, (lo, hi) in shapes:
+                                    # the distance to the shape's world box is a lower bound
+                                    dx = max(lo[0] - p[0], 0.0, p[0] - hi[0])
+                                    dy = max(lo[1] - p[1], 0.0, p[1] - hi[1])
+                                    dz = max(lo[2] - p[2], 0.0, p[2] - hi[2])
+                                    if dx * dx + dy * dy + dz * dz < (least + r) ** 2:
+                                        least = min(least, o.distance(p) - r)
+                        if least < HOME_REGION_CLEARANCE_M:
+                            return least
+    return least
+
+
 def check(scene, scene_dir, require_view, facts=None):
     f = {}
     problems = check_scenes.check_scene_data(scene, scene_dir, require_view, lambda *a: None, f)
@@ -487,14 +561,14 @@ def check(scene, scene_dir, require_view, facts=None):
     return problems
 
 
-def aimed_config(scene, scene_dir, rng):
+def aimed_config(scene, scene_dir, around_deg, above_deg):
     """A collision-free configuration that looks at the box centre from VIEW_DIST_M on the
-    robot's side, up to 40 deg around it and 25-55 deg above it, or None."""
+    robot's side (turned around_deg about the vertical from straight towards the base, from
+    above_deg above the centre), or None."""
     bb = scene["object_bbox"]
     c = [(bb["min"][a] + bb["max"][a]) / 2.0 for a in range(3)]
-    toward = math.degrees(math.atan2(-c[1], -c[0]))
-    az = math.radians(toward + rng.uniform(-40.0, 40.0))
-    el = math.radians(rng.uniform(25.0, 55.0))
+    az = math.atan2(-c[1], -c[0]) + math.radians(around_deg)
+    el = math.radians(above_deg)
     eye = [c[0] + VIEW_DIST_M * math.cos(el) * math.cos(az),
            c[1] + VIEW_DIST_M * math.cos(el) * math.sin(az), c[2] + VIEW_DIST_M * math.sin(el)]
     q1 = round(math.degrees(math.atan2(c[1], c[0])), 1)
@@ -510,29 +584,48 @@ def aimed_config(scene, scene_dir, rng):
     return None
 
 
-def make_scene(recipe, seed, scene_dir):
-    """Draws from random.Random(seed) until a draw of the recipe passes; returns the scene,
-    its facts and the number of draws."""
-    rng = random.Random(seed)
+def judge(scene, facts, recipe, scene_dir, around_deg, above_deg, turn_deg):
+    """Completes a draw's home and checks it (the script's comment). Returns None if it passes,
+    else why not."""
     home = recipe[4]
+    witness = aimed_config(scene, scene_dir, around_deg, above_deg)
+    if witness is None:
+        return "no clear view of the box centre is in reach"
+    if home == "aim":
+        scene["robot"]["home_deg"] = witness
+    elif home == "away":
+        turn = facts["azimuth_deg"] + 180.0 + turn_deg
+        scene["robot"]["home_deg"] = [round((turn + 180.0) % 360.0 - 180.0, 1),
+                                      -80.0, -120.0, -25.0, 90.0, 0.0]
+    problems = check(scene, scene_dir, home == "aim", facts)
+    if problems:
+        return problems[0]
+    facts["region_clearance_m"] = home_region_clearance(scene, scene_dir)
+    if facts["region_clearance_m"] < HOME_REGION_CLEARANCE_M:
+        return "the joint box around home comes near the true scene"  # taken for free space
+    if home != "aim" and facts["view_angle_deg"] < SCANNER["fov_deg"] / 2.0:
+        return "the home looks at the box"
+    return None
+
+
+def make_scene(recipe, seed, scene_dir, accepted=None):
+    """Draws from random.Random(seed) until a draw of the recipe passes; returns the scene, its
+    facts and the number of the draw. Every draw takes the same random numbers whatever the
+    checks find, so with `accepted` (the number of the draw that passed before) the draws before
+    it are only drawn, not checked, and that draw must pass."""
+    rng = random.Random(seed)
     for draw in range(1, MAX_DRAWS + 1):
         scene, facts = draw_scene(rng, recipe, scene_dir)
-        witness = aimed_config(scene, scene_dir, rng)
-        if witness is None:
-            continue  # the box is not in reach from the robot's side
-        if home == "aim":
-            scene["robot"]["home_deg"] = witness
-        elif home == "away":
-            turn = facts["azimuth_deg"] + 180.0 + rng.uniform(-50.0, 50.0)
-            scene["robot"]["home_deg"] = [round((turn + 180.0) % 360.0 - 180.0, 1),
-                                          -80.0, -120.0, -25.0, 90.0, 0.0]
-        if check(scene, scene_dir, home == "aim", facts):
+        around, above = rng.uniform(-40.0, 40.0), rng.uniform(25.0, 55.0)
+        turn = rng.uniform(-50.0, 50.0)
+        if accepted is not None and draw < accepted:
             continue
-        fov_half = SCANNER["fov_deg"] / 2.0
-        if home != "aim" and facts["view_angle_deg"] < fov_half:
-            continue  # meant not to look at the box, but it does
-        facts["draws"] = draw
-        return scene, facts
+        why = judge(scene, facts, recipe, scene_dir, around, above, turn)
+        if why is None:
+            facts["draws"] = draw
+            return scene, facts
+        if accepted is not None:
+            raise RuntimeError(f"{recipe[0]}: draw {draw} no longer passes: {why}")
     raise RuntimeError(f"{recipe[0]}: no draw of {MAX_DRAWS} passes")
 
 
@@ -603,9 +696,21 @@ def main():
         print("\n".join(problems), file=sys.stderr)
         sys.exit(1)
 
+    # not *.json: `insitu compare datasets/suite` takes every *.json there for a scene
+    draws_path = os.path.join(SUITE_DIR, "draws.txt")
+    accepted = {}
+    if args.check and os.path.exists(draws_path):
+        with open(draws_path) as f:
+            accepted = {n: int(d) for n, d in (line.split() for line in f if line.strip())}
+    draws = {}
     for seed, recipe in enumerate(RECIPES, start=1):
         name = f"{seed:02d}_{recipe[0]}"
-        scene, facts = make_scene(recipe, seed, SUITE_DIR)
+        try:
+            scene, facts = make_scene(recipe, seed, SUITE_DIR, accepted.get(name))
+        except RuntimeError as e:
+            problems.append(str(e))
+            continue
+        draws[name] = facts["draws"]
         scene["name"] = name
         data = scene_bytes(scene)
         path = os.path.join(SUITE_DIR, name + ".json")
@@ -619,7 +724,13 @@ def main():
                     problems.append(f"{path}: differs from what this script generates")
         print(f"{name}: {recipe[1]} on the {recipe[2]}, {facts['object']} {facts['support']}, "
               f"home {recipe[4]} ({facts['view_angle_deg']:.0f} deg off axis, clearance "
-              f"{facts['clearance_m']:.2f} m), draw {facts['draws']}")
+              f"{facts['clearance_m']:.2f} m, around it {facts['region_clearance_m']:.2f} m), "
+              f"draw {facts['draws']}")
+    data = "".join(f"{n} {d}\n" for n, d in draws.items()).encode("ascii")
+    if not args.check:
+        write(draws_path, data)
+    elif accepted and open(draws_path, "rb").read() != data:
+        problems.append(f"{draws_path}: differs from what this script generates")
     known = {f"{s:02d}_{r[0]}.json" for s, r in enumerate(RECIPES, start=1)}
     for f in sorted(os.listdir(SUITE_DIR)) if os.path.isdir(SUITE_DIR) else []:
         if f.endswith(".json") and f not in known:

@@ -71,4 +71,8 @@ endforeach()
 if(INSITU_TEST_FILTER STREQUAL "" AND NOT INSITU_SANITIZER)
   find_package(Python3 REQUIRED COMPONENTS Interpreter)
   add_test(NAME source_sizes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_sizes.py)
+  # The scene suite is what scripts/make_suite.py generates (from the committed meshes where
+  # assimp-testmodels is not installed); SuiteScene.* checks that its scenes load.
+  add_test(NAME make_suite_check
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/make_suite.py --check)
 endif()
