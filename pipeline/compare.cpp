@@ -376,6 +376,8 @@ std::vector<fs::path> scene_files(const std::vector<fs::path>& scenes) {
 int run_compare(const CompareOptions& given) {
   CompareOptions options = given;
   options.scenes = scene_files(given.scenes);
+  // A run without --planners uses the planner `scan` uses (--merge takes every planner found).
+  if (!options.merge && options.planners.empty()) options.planners = {PlanningConfig{}.planner};
   const std::vector<std::string> known = view_planner_names();
   for (const std::string& p : options.planners)
     if (std::find(known.begin(), known.end(), p) == known.end())
@@ -383,7 +385,6 @@ int run_compare(const CompareOptions& given) {
   if (options.out_dir.empty()) throw InputError("", "--out", "is required");
   if (!options.merge) {
     if (options.scenes.empty()) throw InputError("", "scenes", "give at least one scene file");
-    if (options.planners.empty()) throw InputError("", "--planners", "give at least one planner");
     if (options.seeds < 1) throw InputError("", "--seeds", "must be at least 1");
   }
   std::set<std::string> stems;

@@ -30,7 +30,9 @@ namespace insitu {
 
 struct CompareOptions {
   std::vector<std::filesystem::path> scenes;
-  std::vector<std::string> planners;  ///< names of view_planner_names()
+  /// names of view_planner_names(); empty: scan's default (PlanningConfig::planner), or with
+  /// `merge` every planner the run folders hold
+  std::vector<std::string> planners;
   int seeds = 3;                      ///< seeds 1 .. seeds
   std::filesystem::path out_dir;
   int max_scans = 60;                 ///< passed to every scan
@@ -125,7 +127,7 @@ std::vector<std::filesystem::path> scene_files(const std::vector<std::filesystem
 /// Runs `insitu compare` on the scene_files() of options.scenes. Returns the exit status: 0, or
 /// 1 if a run failed.
 /// @throws InputError for bad options (an unknown planner, no scene, seeds < 1, a folder with
-/// no scene file).
+/// no scene file). No planner means scan's default.
 int run_compare(const CompareOptions& options);
 
 }  // namespace insitu

@@ -112,7 +112,9 @@ int main(int argc, char** argv) {
       "then write OUT/compare.md, compare.csv, runs.csv and a coverage plot per scene.");
   compare_cmd->add_option("scenes", compare.scenes,
                           "Scene files (JSON, contract section 2), or folders of them (their *.json)");
-  compare_cmd->add_option("--planners", compare.planners, "Planners, comma-separated")
+  compare_cmd->add_option("--planners", compare.planners,
+                          "Planners, comma-separated (default: scan's, torabi; with --merge: every "
+                          "planner in OUT/runs)")
       ->delimiter(',')
       ->check(CLI::IsMember(insitu::view_planner_names()));
   compare_cmd->add_option("--seeds", compare.seeds, "Seeds 1..N for every scene and planner")

@@ -202,7 +202,8 @@ TEST_F(CompareCli, ListPrintsOneCommandPerRunAndRunsNothing) {
 }
 
 // A folder stands for the *.json files directly in it, by name (datasets/suite is run as
-// `compare datasets/suite`); a folder without one is bad input naming the folder.
+// `compare datasets/suite`); a folder without one is bad input naming the folder. Without
+// --planners the runs use scan's default planner.
 TEST_F(CompareCli, AFolderStandsForItsSceneFiles) {
   std::ifstream in(fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json");
   nlohmann::json mug = nlohmann::json::parse(in);
@@ -215,7 +216,8 @@ TEST_F(CompareCli, AFolderStandsForItsSceneFiles) {
   std::ofstream(empty / "notes.txt") << "not a scene\n";
 
   EXPECT_EQ(scene_files({scenes}), (std::vector<fs::path>{scenes / "a.json", scenes / "b.json"}));
-  const auto out = testing::run_insitu("compare " + scenes.string() + " --planners torabi --seeds 1 --out " +
+  // without --planners: scan's default planner
+  const auto out = testing::run_insitu("compare " + scenes.string() + " --seeds 1 --out " +
                                        (dir_ / "c").string() + " --list");
   ASSERT_EQ(out.status, 0) << out.output;
   std::vector<std::string> lines;
@@ -224,6 +226,8 @@ TEST_F(CompareCli, AFolderStandsForItsSceneFiles) {
   ASSERT_EQ(lines.size(), 2u) << out.output;
   EXPECT_NE(lines[0].find(" scan '" + (scenes / "a.json").string() + "'"), std::string::npos) << lines[0];
   EXPECT_NE(lines[1].find(" scan '" + (scenes / "b.json").string() + "'"), std::string::npos) << lines[1];
+  EXPECT_NE(lines[0].find("runs/a-torabi-1'"), std::string::npos) << lines[0];
+  EXPECT_NE(lines[0].find(" --planner torabi "), std::string::npos) << lines[0];
 
   const auto bad = testing::run_insitu("compare " + empty.string() + " --planners torabi --out " +
                                        (dir_ / "c").string() + " --list");
