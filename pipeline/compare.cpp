@@ -366,7 +366,8 @@ std::vector<fs::path> scene_files(const std::vector<fs::path>& scenes) {
     for (fs::directory_iterator it(s, ec), end; !ec && it != end; it.increment(ec))
       if (it->path().extension() == ".json" && it->is_regular_file()) found.push_back(it->path());
     if (ec) throw InputError(s.string(), "scenes", "cannot read the folder: " + ec.message());
-    if (found.empty()) throw InputError(s.string(), "scenes", "a folder with no scene file (*.json) in it");
+    if (found.empty())
+      throw InputError(s.string(), "scenes", "a folder with no scene file (*.json) in it");
     std::sort(found.begin(), found.end());
     files.insert(files.end(), found.begin(), found.end());
   }

@@ -433,7 +433,8 @@ def draw_scene(rng, recipe, scene_dir):
             furniture(box([2.0 * stand, 2.0 * stand, top], [0.0, 0.0, 0.0]), [0.0, 0.0, top / 2.0])
             note = f"on a {top:.2f} m stand, "
         gap = rng.uniform(0.08, 0.20)
-        furniture(box([0.1, 2.6, 1.8], [0.0, 0.0, 0.0]), [half_xy + 0.03 + gap + 0.05, -lateral, 0.9])
+        furniture(box([0.1, 2.6, 1.8], [0.0, 0.0, 0.0]),
+                  [half_xy + 0.03 + gap + 0.05, -lateral, 0.9])
         note += f"wall {gap:.2f} m behind the box"
     elif support == "pole":
         if rng.random() < 0.6:

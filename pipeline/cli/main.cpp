@@ -111,7 +111,8 @@ int main(int argc, char** argv) {
       "Run every scene x planner x seed as its own scan (OUT/runs/<scene>-<planner>-<seed>/), "
       "then write OUT/compare.md, compare.csv, runs.csv and a coverage plot per scene.");
   compare_cmd->add_option("scenes", compare.scenes,
-                          "Scene files (JSON, contract section 2), or folders of them (their *.json)");
+                          "Scene files (JSON, contract section 2), or folders of them (their "
+                          "*.json)");
   compare_cmd->add_option("--planners", compare.planners,
                           "Planners, comma-separated (default: scan's, torabi; with --merge: every "
                           "planner in OUT/runs)")

@@ -211,7 +211,8 @@ TEST_F(CompareCli, AFolderStandsForItsSceneFiles) {
   const fs::path scenes = dir_ / "scenes", empty = dir_ / "empty";
   fs::create_directories(scenes / "nested");
   fs::create_directories(empty);
-  for (const char* name : {"b.json", "a.json", "nested/c.json"}) std::ofstream(scenes / name) << mug.dump();
+  for (const char* name : {"b.json", "a.json", "nested/c.json"})
+    std::ofstream(scenes / name) << mug.dump();
   std::ofstream(scenes / "README.md") << "not a scene\n";
   std::ofstream(empty / "notes.txt") << "not a scene\n";
 
@@ -224,17 +225,18 @@ TEST_F(CompareCli, AFolderStandsForItsSceneFiles) {
   std::istringstream listed(out.output);
   for (std::string line; std::getline(listed, line);) lines.push_back(line);
   ASSERT_EQ(lines.size(), 2u) << out.output;
-  EXPECT_NE(lines[0].find(" scan '" + (scenes / "a.json").string() + "'"), std::string::npos) << lines[0];
-  EXPECT_NE(lines[1].find(" scan '" + (scenes / "b.json").string() + "'"), std::string::npos) << lines[1];
+  const std::string a = " scan '" + (scenes / "a.json").string() + "'";
+  const std::string b = " scan '" + (scenes / "b.json").string() + "'";
+  EXPECT_NE(lines[0].find(a), std::string::npos) << lines[0];
+  EXPECT_NE(lines[1].find(b), std::string::npos) << lines[1];
   EXPECT_NE(lines[0].find("runs/a-torabi-1'"), std::string::npos) << lines[0];
   EXPECT_NE(lines[0].find(" --planner torabi "), std::string::npos) << lines[0];
 
   const auto bad = testing::run_insitu("compare " + empty.string() + " --planners torabi --out " +
                                        (dir_ / "c").string() + " --list");
   EXPECT_EQ(bad.status, 2) << bad.output;
-  EXPECT_NE(bad.output.find(empty.string() + ": scenes: a folder with no scene file (*.json) in it"),
-            std::string::npos)
-      << bad.output;
+  const std::string message = ": scenes: a folder with no scene file (*.json) in it";
+  EXPECT_NE(bad.output.find(empty.string() + message), std::string::npos) << bad.output;
   EXPECT_FALSE(fs::exists(dir_ / "c"));
 }
 

@@ -58,8 +58,8 @@ TEST_P(SuiteScene, AssumedInitialFreeRegionIsTrulyFree) {
   const Scene scene = load();
   const SimExecutor executor(scene, /*seed=*/1);
   const PlanningConfig config;
-  const auto home = home_region_configs(scene.robot, scene.robot.home_rad, config.home_region_arm_rad,
-                                        config.home_region_wrist_rad);
+  const auto home = home_region_configs(scene.robot, scene.robot.home_rad,
+                                        config.home_region_arm_rad, config.home_region_wrist_rad);
   ASSERT_GT(home.size(), 1000u);
   const char* full = std::getenv("INSITU_SUITE_FULL_REGION");
   const bool all = full != nullptr && std::string(full) == "1";
