@@ -8,13 +8,18 @@ Each scene comes from a recipe (which arm, base, support, home and object; RECIP
 seed: every random choice (distances, azimuths, heights, sizes, yaws) is drawn from
 random.Random(seed), and a draw is kept only if it passes the checks of scripts/check_scenes.py
 (keys; object box inside the workspace, holding the object and no obstacle; the home clear of
-everything by at least HOME_CLEARANCE_M apart from the base's support, and inside the workspace)
-and the object box is in reach: a view of its centre from VIEW_DIST_M away, on the robot's side,
-has an inverse-kinematics solution (check_scenes.aim_scene) that is itself collision-free. A home
-meant to look at the box is such a solution and must pass the view check as well (the centre
-within 15 deg of the scanner axis, along a clear line of sight); a home meant not to look at it
-must have the box centre outside the field of view. A failed draw is drawn again from the same
-generator, so the output depends on the seed alone and is the same bytes on every run.
+everything by at least HOME_CLEARANCE_M apart from the base's support, and inside the workspace),
+the joint box the planners take for free space around home keeps HOME_REGION_CLEARANCE_M from
+everything (home_region_clearance()), and the object box is in reach: a view of its centre from
+VIEW_DIST_M away, on the robot's side, has an inverse-kinematics solution
+(check_scenes.aim_scene) that is itself collision-free. A home meant to look at the box is such a
+solution and must pass the view check as well (the centre within 15 deg of the scanner axis,
+along a clear line of sight); a home meant not to look at it must have the box centre outside
+the field of view. A failed draw is drawn again from the same generator, so the output depends
+on the seed alone and is the same bytes on every run. Every draw takes the same random numbers
+whatever the checks find, so --check, given the number of the draw each scene kept
+(datasets/suite/draws.txt, written with the scenes), replays the draws before it without
+checking them and checks that one; regenerating checks every draw.
 
 The object meshes come from the Debian package assimp-testmodels (MESHES below; the licences
 are in datasets/suite/README.md). Regenerating them needs the package
