@@ -238,18 +238,22 @@ void SbicPrm::Impl::connect_new_nodes(int first, Parallelism parallelism,
     if (edge_of_pair.count(key) != 0) continue;
     const double length_rad = distance(a, b);
     if (length_rad > config.max_edge_length_rad) continue;
-    Edge edge;
-    edge.a = a;
-    edge.b = b;
-    edge.length_rad = length_rad;
-    double linf_rad = 0.0;
-    for (int j = 0; j < 6; ++j) linf_rad = std::max(linf_rad, std::abs(nodes[b][j] - nodes[a][j]));
-    edge.segments = std::max(1, static_cast<int>(std::ceil(linf_rad / config.max_step_rad)));
-    const int id = static_cast<int>(edges.size());
-    edges.push_back(edge);
-    edge_of_pair.emplace(key, id);
-    to_check->push_back(id);
+    to_check->push_back(make_edge(a, b, length_rad));
   }
+}
+
+int SbicPrm::Impl::make_edge(int a, int b, double length_rad) {
+  Edge edge;
+  edge.a = a;
+  edge.b = b;
+  edge.length_rad = length_rad;
+  double linf_rad = 0.0;
+  for (int j = 0; j < 6; ++j) linf_rad = std::max(linf_rad, std::abs(nodes[b][j] - nodes[a][j]));
+  edge.segments = std::max(1, static_cast<int>(std::ceil(linf_rad / config.max_step_rad)));
+  const int id = static_cast<int>(edges.size());
+  edges.push_back(edge);
+  edge_of_pair.emplace(pair_key(a, b), id);
+  return id;
 }
 
 void SbicPrm::Impl::ensure_orders(const std::vector<int>& ids) {
@@ -456,6 +460,49 @@ int SbicPrm::add_node(const JointVector& q_rad, const ConfigOracle& oracle, Para
   m.connect_from(id, oracle, parallelism, &stats);
   if (stats_out != nullptr) *stats_out = stats;
   return id;
+}
+
+std::vector<int> SbicPrm::add_path(const std::vector<JointVector>& path_rad,
+                                   const ConfigOracle& oracle, Parallelism parallelism,
+                                   RoadmapStats* stats_out) {
+  Impl& m = *impl_;
+  RoadmapStats stats;
+  std::vector<int> ids;
+  bool joined = true;
+  for (const JointVector& q : path_rad) {
+    RoadmapStats one;
+    const int id = add_node(q, oracle, parallelism, &one);
+    stats += one;
+    if (id < 0) {
+      joined = false;
+      break;
+    }
+    if (ids.empty() || ids.back() != id) ids.push_back(id);
+  }
+  // Each consecutive pair joined by a free edge: the one connect_from() made, or a new one.
+  std::vector<int> to_check;
+  for (std::size_t i = 1; joined && i < ids.size(); ++i) {
+    const int a = std::min(ids[i - 1], ids[i]);
+    const int b = std::max(ids[i - 1], ids[i]);
+    const auto made = m.edge_of_pair.find(pair_key(a, b));
+    if (made == m.edge_of_pair.end())
+      to_check.push_back(m.make_edge(a, b, m.distance(a, b)));
+    else if (m.edges[made->second].status != ConfigStatus::kFree)
+      joined = false;
+  }
+  if (!to_check.empty()) {
+    stats.edges_new += to_check.size();
+    stats.config_checks += m.check_edges(to_check, oracle, parallelism);
+    std::vector<int> unknown;
+    const std::size_t free = m.file_edges(to_check, &unknown);
+    stats.edges_new_free += free;
+    m.unknown_edges.insert(m.unknown_edges.end(), unknown.begin(), unknown.end());
+    std::sort(m.unknown_edges.begin(), m.unknown_edges.end());
+    if (free != to_check.size()) joined = false;
+  }
+  if (stats_out != nullptr) *stats_out = stats;
+  if (!joined) ids.clear();
+  return ids;
 }
 
 PathResult SbicPrm::shortest_path(int from_node, int to_node) const {

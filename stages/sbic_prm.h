@@ -219,6 +219,15 @@ class SbicPrm {
   int add_node(const JointVector& q_rad, const ConfigOracle& oracle,
                Parallelism parallelism = Parallelism{1}, RoadmapStats* stats = nullptr);
 
+  /// Adds every configuration of `path_rad` as a node (as add_node() does: with its k nearest
+  /// edges) and joins each consecutive pair by an edge, checked by the local planner like any
+  /// other (for a path found by another planner, stages/tree_connect.h). Returns the node ids
+  /// along the path (consecutive duplicates merged), or empty if a configuration is not free or
+  /// a consecutive pair's edge is not; the nodes and edges found free stay either way.
+  std::vector<int> add_path(const std::vector<JointVector>& path_rad, const ConfigOracle& oracle,
+                            Parallelism parallelism = Parallelism{1},
+                            RoadmapStats* stats = nullptr);
+
   /// Shortest path along free edges (Dijkstra on edge length) from node `from` to node `to`.
   PathResult shortest_path(int from_node, int to_node) const;
   /// The node ids (ascending) of the connected component of `node` (free edges); empty if the

@@ -104,6 +104,9 @@ struct SbicPrm::Impl {
   /// made before and not too long; their ids go to *to_check.
   void connect_new_nodes(int first, Parallelism parallelism, std::vector<int>* to_check);
 
+  /// Appends the Edge of the pair (a, b), a < b, not made before, unchecked; returns its id.
+  int make_edge(int a, int b, double length_rad);
+
   const std::vector<int>& order(int segments) const { return orders[segments]; }
   void ensure_orders(const std::vector<int>& ids);
 
