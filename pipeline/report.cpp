@@ -99,6 +99,8 @@ nlohmann::ordered_json to_json(const RunReport& report) {
     if (s.view_tier) record["view_tier"] = *s.view_tier;
     if (s.view_gain) record["view_gain"] = *s.view_gain;
     if (s.exploration_gain) record["exploration_gain"] = *s.exploration_gain;
+    if (s.exploration_realised_gain)
+      record["exploration_realised_gain"] = *s.exploration_realised_gain;
     if (!s.why.empty()) record["why"] = s.why;
     scans.push_back(std::move(record));
     total_path_rad += s.path_length_rad;

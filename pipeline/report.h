@@ -67,6 +67,10 @@ struct ScanRecord {
   /// view's score instead of view_votes.
   std::optional<double> view_gain;
   std::optional<double> exploration_gain;
+  /// For an exploration scan: the same weighted sum over the voxels it listed that its scan
+  /// did observe (no longer unknown), measured at the next planning iteration (absent when the
+  /// run ended before one).
+  std::optional<double> exploration_realised_gain;
   /// Why this view was chosen, in words (the planner's sentence; empty for the initial scan and
   /// for a replayed one).
   std::string why;

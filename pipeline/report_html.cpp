@@ -213,6 +213,8 @@ std::string scan_rows(const RunReport& report) {
     if (s.view_votes && s.view_targets) out << "seen by " << *s.view_votes << " of " << *s.view_targets << " targets";
     if (s.view_tier && *s.view_tier == 2) out << " (second tier)";
     if (s.exploration_gain) out << "expected gain " << fixed(*s.exploration_gain, 3);
+    if (s.exploration_realised_gain)
+      out << ", observed " << fixed(*s.exploration_realised_gain, 3);
     out << "</td></tr>\n";
   }
   return out.str();

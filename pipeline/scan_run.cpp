@@ -293,6 +293,13 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
   if (!view_order_from_name(options.view_order, &planning_config_.path_search.order))
     throw InputError("--view-order", "--view-order", "expected \"travel\" or \"paper\", got \"" +
                                              options.view_order + "\"");
+  if (options.exploration == "paper") {
+    planning_config_.explore = paper_exploration(planning_config_.explore);
+    planning_config_.roadmap.connect_goals = 0;
+  } else if (options.exploration != "aimed") {
+    throw InputError("--exploration", "--exploration",
+                     "expected \"aimed\" or \"paper\", got \"" + options.exploration + "\"");
+  }
   loop_ = std::make_unique<ScanLoop>(
       scene, executor_, *dataset_,
       ScanLoopConfig{.planning = planning_config_, .first_index = recorded_scans_,
@@ -385,6 +392,9 @@ bool ScanRun::next() {
   progress_.status(progress_state(iteration, "planning", targets, ""));
   const RunResult run = loop_->iterate(/*initial=*/false, robot_);
   const NextView& next = loop_->next_view();
+  if (next.last_realised_gain && !report_.scans.empty() &&
+      report_.scans.back().kind == ScanKind::kExploration)
+    report_.scans.back().exploration_realised_gain = next.last_realised_gain;
   if (ran_stage(run, stage_name::kRoadmapUpdate)) {
     double roadmap_ms = 0;
     for (const StageTiming& t : run.timings)
@@ -428,6 +438,7 @@ bool ScanRun::next() {
   entry.why = next.plan.detail;
   // The robot now stands on the goal node (within its joint noise).
   robot_.node = next.plan.goal_node;
+  robot_.via_node = next.plan.goal_node < 0 ? next.plan.via_node : -1;
   report_.compute_ms.push_back(compute_wall_ms(run));
   report_.scans.push_back(std::move(entry));
   progress_.step(progress_state(iteration, to_string(report_.scans.back().kind),

@@ -50,6 +50,11 @@ struct ScanOptions {
   /// --view-order: "travel" (the most votes per second of robot time among the reachable views
   /// that clear the 15% rule) or "paper" (the most votes); stages/path_search.h.
   std::string view_order = "paper";
+  /// --exploration: "aimed" (the likely paths to free views the roadmap cannot connect, aimed
+  /// wrist views, focused weights, views that did not pay not taken again, and a stop when
+  /// exploration stops paying; stages/explore.h, stages/roadmap_stage.h) or "paper" (the
+  /// paper's MER over the roadmap's nodes alone, Algorithm 3).
+  std::string exploration = "paper";
 };
 
 /// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.

@@ -7,9 +7,34 @@
 #include "kernels/arm_geometry.h"
 #include "kernels/arm_map_check.h"
 #include "kernels/ur_kinematics.h"
+#include "kernels/wrist_aim.h"
 #include "stages/path_search.h"
+#include "stages/tree_connect.h"
 
 namespace insitu {
+namespace {
+
+// The path's configurations at steps of at most step_rad on every joint, its ends included.
+std::vector<JointVector> densify(const std::vector<JointVector>& path, double step_rad) {
+  std::vector<JointVector> out;
+  if (path.empty()) return out;
+  out.push_back(path.front());
+  for_each_path_step(path, step_rad, [&](const JointVector& q) {
+    out.push_back(q);
+    return true;
+  });
+  return out;
+}
+
+}  // namespace
+
+ExploreConfig paper_exploration(ExploreConfig config) {
+  config.aim_clusters = 0;
+  config.focused = false;
+  config.min_realised_fraction = 0.0;
+  config.max_unpaid_scans = 0;
+  return config;
+}
 
 ExploreStage::ExploreStage(const RobotConfig& robot, const ScannerConfig& scanner,
                            ExploreConfig config, Parallelism parallelism)
@@ -33,8 +58,33 @@ void ExploreStage::run(BufferStore& buffers) {
   for (std::uint32_t v : expected_)
     if (map.states()[v] == VoxelGrid::kUnknown && misses_[v] < 255) ++misses_[v];
   expected_.clear();
+  // What the last exploration scan realised of its expected gain.
+  if (!last_voxels_.empty()) {
+    double realised = 0.0;
+    for (std::size_t i = 0; i < last_voxels_.size(); ++i)
+      if (map.states()[last_voxels_[i]] != VoxelGrid::kUnknown) realised += last_weights_[i];
+    out.last_realised_gain = realised;
+    if (realised < config_.min_realised_fraction * last_expected_) {
+      banned_.push_back(last_goal_);
+      ++unpaid_;
+    } else {
+      unpaid_ = 0;
+    }
+    last_voxels_.clear();
+    last_weights_.clear();
+  }
   if (plan.kind == PlanKind::kModeling) {
     out.detail = "a modeling view is reachable";
+    unpaid_ = 0;  // the targets, and so what exploration is for, change with the scan
+    return;
+  }
+  if (config_.max_unpaid_scans > 0 && unpaid_ >= config_.max_unpaid_scans) {
+    char text[160];
+    std::snprintf(text, sizeof text,
+                  "exploration stopped paying: each of the last %d exploration scans observed "
+                  "less than %.0f%% of what it was expected to; ",
+                  unpaid_, 100.0 * config_.min_realised_fraction);
+    out.detail = text + plan.detail;
     return;
   }
   if (roadmap.robot_node < 0) {
@@ -46,7 +96,15 @@ void ExploreStage::run(BufferStore& buffers) {
   // connectivity the modeling views need, not only at the view configurations themselves.
   // With neither, nothing the modeling views need can be learnt: no further progress.
   targets_q_.clear();
-  for (int i : plan.unknown_configs) targets_q_.push_back(configs[static_cast<std::size_t>(i)].q_rad);
+  target_group_.clear();
+  group_weight_.clear();
+  const auto add_target = [&](const JointVector& q, bool new_group, double weight) {
+    if (new_group || group_weight_.empty()) group_weight_.push_back(weight);
+    targets_q_.push_back(q);
+    target_group_.push_back(static_cast<int>(group_weight_.size()) - 1);
+  };
+  for (int i : plan.unknown_configs)
+    add_target(configs[static_cast<std::size_t>(i)].q_rad, true, 1.0);
   std::string about = std::to_string(targets_q_.size()) + " unknown view configurations";
   const SbicPrm& prm = *roadmap.prm;
   const std::size_t lu = prm.num_unknown_samples();
@@ -55,7 +113,8 @@ void ExploreStage::run(BufferStore& buffers) {
     std::vector<std::uint8_t> chosen(lu, 0);
     const std::size_t goals = std::min<std::size_t>(plan.unconnected_configs.size(), 16);
     for (std::size_t g = 0; g < goals; ++g) {
-      const JointVector& goal = configs[static_cast<std::size_t>(plan.unconnected_configs[g])].q_rad;
+      const JointVector& goal =
+          configs[static_cast<std::size_t>(plan.unconnected_configs[g])].q_rad;
       for (std::size_t i = 0; i < lu; ++i) {
         double d2 = 0;
         for (int j = 0; j < 6; ++j) d2 += std::pow(prm.unknown_sample(i)[j] - goal[j], 2);
@@ -69,11 +128,29 @@ void ExploreStage::run(BufferStore& buffers) {
     std::size_t added = 0;
     for (std::size_t i = 0; i < lu; ++i) {
       if (!chosen[i]) continue;
-      targets_q_.push_back(prm.unknown_sample(i));
+      add_target(prm.unknown_sample(i), true, 1.0);
       ++added;
     }
     about += " and " + std::to_string(added) + " unknown roadmap samples near " +
              std::to_string(goals) + " unconnected free ones";
+  }
+  // The paths the arm would most likely take to the first unconnected free view
+  // configurations once the space they cross is known (the roadmap stage's optimistic tree
+  // searches): their unknown configurations are what keeps those views unreachable.
+  if (!roadmap.likely_paths.empty()) {
+    std::size_t on_paths = 0;
+    for (const std::vector<JointVector>& path : roadmap.likely_paths) {
+      bool first = true;
+      for (const JointVector& q : densify(path, config_.path_step_rad)) {
+        if (roadmap.oracle->check(q).status != ConfigStatus::kUnknown) continue;
+        add_target(q, first, config_.path_weight);
+        first = false;
+        ++on_paths;
+      }
+    }
+    about += " and " + std::to_string(on_paths) +
+             " unknown configurations on the likely paths to " +
+             std::to_string(roadmap.likely_paths.size()) + " of the unconnected free ones";
   }
   if (targets_q_.empty()) {
     out.detail = "no unknown configuration left to explore for; " + plan.detail;
@@ -83,7 +160,8 @@ void ExploreStage::run(BufferStore& buffers) {
   // The unknown voxels their bodies meet, each weighted by how many configurations meet it.
   voxels_.clear();
   std::array<Capsule, kNumArmCapsules> capsules;
-  for (const JointVector& q : targets_q_) {
+  for (std::size_t t = 0; t < targets_q_.size(); ++t) {
+    const JointVector& q = targets_q_[t];
     arm_capsules(robot_, X_FS_, q, capsules.data());
     const std::size_t n = met_voxels(map, capsules.data(), config_.margin_m, VoxelGrid::kUnknown,
                                      met_.size(), met_.data());
@@ -92,53 +170,81 @@ void ExploreStage::run(BufferStore& buffers) {
       met_voxels(map, capsules.data(), config_.margin_m, VoxelGrid::kUnknown, met_.size(),
                  met_.data());
     }
-    voxels_.insert(voxels_.end(), met_.begin(), met_.begin() + static_cast<std::ptrdiff_t>(n));
+    // Paper: each configuration counts each of its voxels once. Focused: a group (one
+    // configuration, or one likely path) counts its weight in all, spread over the unknown
+    // voxels its bodies meet, so the gain is the expected number of configurations resolved
+    // and a scan that completes a few beats one that thins many.
+    group_voxels_.insert(group_voxels_.end(), met_.begin(),
+                         met_.begin() + static_cast<std::ptrdiff_t>(n));
+    const int group = target_group_[t];
+    if (t + 1 < targets_q_.size() && target_group_[t + 1] == group) continue;
+    std::sort(group_voxels_.begin(), group_voxels_.end());
+    group_voxels_.erase(std::unique(group_voxels_.begin(), group_voxels_.end()),
+                        group_voxels_.end());
+    const double weight = group_weight_[static_cast<std::size_t>(group)];
+    const double count = static_cast<double>(std::max<std::size_t>(group_voxels_.size(), 1));
+    const float share = static_cast<float>(config_.focused ? weight / count : 1.0);
+    for (std::uint32_t v : group_voxels_) pairs_.emplace_back(v, share);
+    group_voxels_.clear();
   }
-  std::sort(voxels_.begin(), voxels_.end());
+  std::sort(pairs_.begin(), pairs_.end());
   weights_.clear();
-  std::size_t unique = 0;
-  for (std::size_t i = 0; i < voxels_.size();) {
+  for (std::size_t i = 0; i < pairs_.size();) {
     std::size_t j = i;
-    while (j < voxels_.size() && voxels_[j] == voxels_[i]) ++j;
-    voxels_[unique++] = voxels_[i];
-    weights_.push_back(static_cast<float>(static_cast<double>(j - i) *
-                                          std::pow(config_.miss_discount, misses_[voxels_[i]])));
+    double sum = 0;
+    for (; j < pairs_.size() && pairs_[j].first == pairs_[i].first; ++j) sum += pairs_[j].second;
+    voxels_.push_back(pairs_[i].first);
+    weights_.push_back(
+        static_cast<float>(sum * std::pow(config_.miss_discount, misses_[pairs_[i].first])));
     i = j;
   }
-  voxels_.resize(unique);
+  pairs_.clear();
 
-  // Candidates: the nodes the robot can reach, but not where it stands.
+  const double min_gain = config_.focused ? config_.min_focused_gain : config_.min_gain;
+  // Candidates: the nodes the robot can reach, but not where it stands; then, aimed at the
+  // heaviest clusters of the listed voxels, the wrist turned at the nearest of those nodes.
   nodes_ = roadmap.prm->component(roadmap.robot_node);
   nodes_.erase(std::remove(nodes_.begin(), nodes_.end(), roadmap.robot_node), nodes_.end());
-  poses_.resize(nodes_.size());
-  for (std::size_t i = 0; i < nodes_.size(); ++i)
-    poses_[i] = robot_.X_WB * forward_kinematics(robot_, roadmap.prm->node(nodes_[i])) * X_FS_;
-  gains_.assign(nodes_.size(), 0.0);
-  if (!nodes_.empty() && !voxels_.empty())
+  candidates_.clear();
+  for (int node : nodes_) candidates_.push_back({node, roadmap.prm->node(node), false});
+  const std::size_t aimed = add_aimed_candidates(map, robot.q_rad, *roadmap.prm);
+  poses_.resize(candidates_.size());
+  for (std::size_t i = 0; i < candidates_.size(); ++i)
+    poses_[i] = robot_.X_WB * forward_kinematics(robot_, candidates_[i].q_rad) * X_FS_;
+  gains_.assign(candidates_.size(), 0.0);
+  if (!candidates_.empty() && !voxels_.empty())
     gain_.compute(map, voxels_.size(), voxels_.data(), weights_.data(), poses_.size(),
                   poses_.data(), gain_config_, parallelism_, gains_.data());
 
-  // Best first (ties: the smaller node id, as nodes_ is ascending); the first whose path is
-  // still free in the current map.
-  std::vector<std::size_t> order(nodes_.size());
+  // Best first (ties: the earlier candidate: nodes by ascending id, then the aimed views); the
+  // first not banned whose path is still free in the current map.
+  std::vector<std::size_t> order(candidates_.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(),
                    [&](std::size_t a, std::size_t b) { return gains_[a] > gains_[b]; });
   const double step_rad = roadmap.prm->config().max_step_rad;
   int stale_paths = 0;
+  std::size_t skipped = 0;
   for (std::size_t rank = 0; rank < order.size(); ++rank) {
     const std::size_t k = order[rank];
-    if (!(gains_[k] > config_.min_gain)) break;
-    const PathResult found = roadmap.prm->shortest_path(roadmap.robot_node, nodes_[k]);
+    const Candidate& c = candidates_[k];
+    if (!(gains_[k] > min_gain)) break;
+    if (is_banned(c.q_rad)) {
+      ++skipped;
+      continue;
+    }
+    const PathResult found = roadmap.prm->shortest_path(roadmap.robot_node, c.node);
     if (!found) continue;
     std::vector<JointVector> path = path_from_robot(robot.q_rad, found.waypoints_rad);
+    if (c.aimed) path.push_back(c.q_rad);
     if (!path_is_free(std::vector<JointVector>(path.begin() + 1, path.end()), *roadmap.oracle,
                       step_rad)) {
-      // An edge the map no longer calls free (a voxel seen free, later occupied).
+      // An edge the map no longer calls free (a voxel seen free, later occupied), or a wrist
+      // motion through space the map does not call free.
       if (++stale_paths >= config_.max_stale_paths) break;
       continue;
     }
-    // Remember which listed voxels this view should observe.
+    // Remember which listed voxels this view should observe, and what it is expected to gain.
     for (std::size_t v = 0; v < voxels_.size(); ++v) {
       const float one = 1.0f;
       double p_see = 0;
@@ -146,33 +252,122 @@ void ExploreStage::run(BufferStore& buffers) {
                        &p_see);
       if (p_see >= 0.5) expected_.push_back(voxels_[v]);
     }
+    last_voxels_ = voxels_;
+    last_weights_ = weights_;
+    last_expected_ = gains_[k];
+    last_goal_ = c.q_rad;
     out.kind = PlanKind::kExploration;
+    out.length_rad = found.length_rad + (c.aimed ? joint_distance(path[path.size() - 2],
+                                                                  c.q_rad)
+                                                 : 0.0);
     out.path_rad = std::move(path);
-    out.length_rad = found.length_rad;
-    out.goal_node = nodes_[k];
-    out.goal_rad = roadmap.prm->node(nodes_[k]);
+    out.goal_node = c.aimed ? -1 : c.node;
+    out.via_node = c.node;
+    out.goal_rad = c.q_rad;
     out.gain = gains_[k];
     out.unknown_configs = plan.unknown_configs;
-    char text[200];
+    const Eigen::Vector3d o = poses_[k].translation();
+    char text[320];
     std::snprintf(text, sizeof text,
-                  "exploration view at roadmap node %d, ranked %zu of the %zu nodes the arm can "
-                  "reach (expected gain %.1f over %zu unknown voxels of ",
-                  nodes_[k], rank + 1, nodes_.size(), gains_[k], voxels_.size());
-    out.detail = text + about + "), as " + plan.detail;
+                  "exploration view %s roadmap node %d, scanner at (%.2f, %.2f, %.2f); the "
+                  "best of %zu candidate views (%zu reachable nodes, %zu aimed)%s: expected gain "
+                  "%.1f over %zu unknown voxels of ",
+                  c.aimed ? "aimed at unknown space by turning the wrist at" : "at", c.node,
+                  o.x(), o.y(), o.z(), candidates_.size(), nodes_.size(), aimed,
+                  skipped > 0 ? (", " + std::to_string(skipped) +
+                                 " better ones skipped as they did not pay before").c_str()
+                              : "",
+                  gains_[k], voxels_.size());
+    out.detail = text + about + "; as " + plan.detail;
     return;
   }
   const double best = order.empty() ? 0.0 : gains_[order.front()];
-  char text[200];
+  char text[240];
   std::snprintf(text, sizeof text,
-                "no reachable exploration view gains more than %.1f (best %.2f over %zu nodes, "
-                "%zu unknown voxels of ",
-                config_.min_gain, best, nodes_.size(), voxels_.size());
+                "no reachable exploration view gains more than %.1f (best %.2f over %zu "
+                "candidate views, %zu unknown voxels of ",
+                min_gain, best, candidates_.size(), voxels_.size());
   out.detail = std::string(text) + about + ")" +
                (stale_paths > 0 ? "; " + std::to_string(stale_paths) +
-                                      " paths to better nodes cross space the map now calls "
+                                      " paths to better views cross space the map now calls "
                                       "occupied or unknown"
                                 : std::string()) +
+               (skipped > 0 ? "; " + std::to_string(skipped) +
+                                  " better views did not pay before and are not taken again"
+                            : std::string()) +
                "; " + plan.detail;
+}
+
+bool ExploreStage::is_banned(const JointVector& q_rad) const {
+  for (const JointVector& b : banned_)
+    if (joint_distance(b, q_rad) <= config_.ban_radius_rad) return true;
+  return false;
+}
+
+std::size_t ExploreStage::add_aimed_candidates(const VoxelGrid& map, const JointVector& robot_q,
+                                               const SbicPrm& prm) {
+  if (config_.aim_clusters == 0 || config_.aim_nodes == 0 || voxels_.empty() || nodes_.empty())
+    return 0;
+  // Clusters: the listed voxels by blocks of 8^3, their weights summed, at the weighted mean
+  // of their centres; the heaviest first (ties: the lower block key).
+  struct Cluster {
+    std::uint64_t key = 0;
+    double weight = 0;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  };
+  std::vector<Cluster> clusters;
+  const Eigen::Vector3i& dims = map.dims();
+  for (std::size_t i = 0; i < voxels_.size(); ++i) {
+    const std::uint32_t v = voxels_[i];
+    const Eigen::Vector3i ijk(static_cast<int>(v % dims.x()),
+                              static_cast<int>((v / dims.x()) % dims.y()),
+                              static_cast<int>(v / (static_cast<std::uint32_t>(dims.x()) *
+                                                    static_cast<std::uint32_t>(dims.y()))));
+    const std::uint64_t key = (static_cast<std::uint64_t>(ijk.z() / 8) << 40) |
+                              (static_cast<std::uint64_t>(ijk.y() / 8) << 20) |
+                              static_cast<std::uint64_t>(ijk.x() / 8);
+    if (clusters.empty() || clusters.back().key != key) {
+      auto it = std::find_if(clusters.begin(), clusters.end(),
+                             [&](const Cluster& c) { return c.key == key; });
+      if (it == clusters.end()) {
+        clusters.push_back({key, 0.0, Eigen::Vector3d::Zero()});
+        it = clusters.end() - 1;
+      }
+      std::iter_swap(it, clusters.end() - 1);
+    }
+    clusters.back().weight += weights_[i];
+    clusters.back().sum += weights_[i] * map.center_W(ijk);
+  }
+  std::sort(clusters.begin(), clusters.end(), [](const Cluster& a, const Cluster& b) {
+    return a.weight > b.weight || (a.weight == b.weight && a.key < b.key);
+  });
+  // The reachable nodes nearest the robot in joint space first: short motions.
+  std::vector<std::pair<double, int>> by_distance;
+  for (int node : nodes_) by_distance.emplace_back(joint_distance(robot_q, prm.node(node)), node);
+  std::sort(by_distance.begin(), by_distance.end());
+  std::size_t added = 0;
+  const std::size_t n_clusters = std::min(clusters.size(), config_.aim_clusters);
+  for (std::size_t c = 0; c < n_clusters; ++c) {
+    if (!(clusters[c].weight > 0)) break;
+    const Eigen::Vector3d p_W = clusters[c].sum / clusters[c].weight;
+    std::size_t taken = 0;
+    for (const auto& [distance, node] : by_distance) {
+      JointVector q = prm.node(node);
+      const Pose X_WS = robot_.X_WB * forward_kinematics(robot_, q) * X_FS_;
+      const double range = (p_W - X_WS.translation()).norm();
+      if (range < config_.aim_min_range_m || range > config_.aim_max_range_m) continue;
+      if (!aim_wrist(robot_, X_FS_, p_W, &q)) continue;
+      bool within = true;
+      for (int j = 0; j < 6; ++j)
+        within = within && q[j] >= robot_.joint_limits[j].lo_rad &&
+                 q[j] <= robot_.joint_limits[j].hi_rad;
+      if (!within) continue;
+      candidates_.push_back({node, q, true});
+      ++added;
+      if (++taken >= config_.aim_nodes) break;
+    }
+  }
+  return added;
 }
 
 }  // namespace insitu

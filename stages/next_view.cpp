@@ -22,7 +22,9 @@ void NextViewStage::run(BufferStore& buffers) {
   const Plan& modeling = buffers.get(buffer::kPlan);
   const SecondTier& tier = buffers.get(buffer::kSecondTier);
   next.second_tier = tier.active;
-  next.plan = modeling.kind == PlanKind::kModeling ? modeling : buffers.get(buffer::kExploration);
+  const Plan& exploration = buffers.get(buffer::kExploration);
+  next.last_realised_gain = exploration.last_realised_gain;
+  next.plan = modeling.kind == PlanKind::kModeling ? modeling : exploration;
   if (tier.active && next.plan.kind == PlanKind::kNone) {
     // The second tier does not explore: the exploration plan is still the first tier's.
     char share[128];

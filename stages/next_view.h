@@ -12,6 +12,7 @@
 ///   writes: path (PlannedPath), scan_origin (ScanOrigin: kind and viewpoint; the path length
 ///           is the record stage's), next_view (NextView)
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,8 @@ struct NextView {
   bool initial = false;
   /// The second tier ran in this iteration (so a modeling view is one of its views).
   bool second_tier = false;
+  /// The explore stage's realised gain of the last exploration scan (Plan::last_realised_gain).
+  std::optional<double> last_realised_gain;
 };
 
 class NextViewStage final : public Stage {

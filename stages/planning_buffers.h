@@ -11,6 +11,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,7 +60,11 @@ struct ViewConfigSet {
 /// of the path it last executed; -1 before the roadmap exists or after a failed motion).
 struct RobotState {
   JointVector q_rad{};
+  /// The roadmap node the arm stands on (-1: none, e.g. the start or an aimed view).
   int node = -1;
+  /// With node -1, the node the arm's last motion left the roadmap from (-1: none): the
+  /// roadmap joins the arm's configuration to it by that motion's edge.
+  int via_node = -1;
 };
 
 /// Where one run of the roadmap_update stage spent its time, ms.
@@ -72,6 +77,8 @@ struct RoadmapPhases {
   double goal_nodes_ms = 0.0;
   /// The bridge samples toward free view configurations the robot cannot reach yet.
   double bridges_ms = 0.0;
+  /// The tree searches toward those the roadmap still does not connect.
+  double connect_ms = 0.0;
 };
 
 /// The SBIC-PRM roadmap, persistent across iterations (roadmap_update builds it on its first
@@ -83,6 +90,15 @@ struct Roadmap {
   std::vector<int> view_config_nodes;
   RoadmapStats last;     ///< what the last build or update did
   RoadmapPhases phases;  ///< where the last run's time went
+  /// robot_node is the node the arm escapes to (RoadmapStageConfig::escape_candidates): its
+  /// configuration was not free with the safety margin.
+  bool escaped = false;
+  /// Free view configurations the last run's tree searches joined to the robot's component.
+  int connected_goals = 0;
+  /// For the first free view configurations the roadmap does not connect: the paths to them
+  /// through free and unknown space that the arm would most likely take once that space is
+  /// known (RoadmapStageConfig::connect_goals); never executed.
+  std::vector<std::vector<JointVector>> likely_paths;
   bool built = false;
   /// The status oracle over the current map that the roadmap was updated with (owned by the
   /// roadmap_update stage), for checking a path again before it is executed.
@@ -104,8 +120,15 @@ struct Plan {
   int view = -1;
   std::uint32_t votes = 0;
   std::size_t flat_index = 0;
-  /// Exploration: the expected gain of the chosen node (kernels/exploration_gain.h).
+  /// Exploration: the expected gain of the chosen view (kernels/exploration_gain.h).
   double gain = 0.0;
+  /// Exploration: the roadmap node the path ends at or, for a view aimed from a node by a
+  /// wrist motion (goal_node -1), the node it leaves the roadmap from.
+  int via_node = -1;
+  /// The explore stage's measure of the last exploration scan, made once its scan is in the
+  /// map: the same weighted sum as its expected gain, over the listed voxels that are no
+  /// longer unknown (set in the iteration after that scan, whatever this plan is).
+  std::optional<double> last_realised_gain;
   /// Q_um: the indices (into ViewConfigSet::configs) of the unknown modeling view
   /// configurations met while walking the candidates.
   std::vector<int> unknown_configs;

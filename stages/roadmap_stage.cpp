@@ -8,6 +8,7 @@
 
 #include "kernels/arm_geometry.h"
 #include "schemas/voxel_grid.h"
+#include "stages/path_search.h"
 
 namespace insitu {
 namespace {
@@ -218,12 +219,30 @@ void RoadmapStage::add_goals(BufferStore& buffers) {
   // The robot stands on the node it last moved to; otherwise (the start, a failed motion) its
   // reported configuration joins the roadmap if the map calls it free.
   roadmap.robot_node = robot_state.node;
+  roadmap.connected_goals = 0;
   RoadmapStats added_stats;
-  if (roadmap.robot_node < 0 || roadmap.robot_node >= prm.num_nodes() ||
-      prm.node_removed(roadmap.robot_node)) {
+  const auto valid = [&](int node) {
+    return node >= 0 && node < prm.num_nodes() && !prm.node_removed(node);
+  };
+  if (!valid(roadmap.robot_node) && valid(robot_state.via_node)) {
+    // The arm left the roadmap at via_node (an aimed view): join it back by that motion.
+    const std::vector<int> ids = prm.add_path({prm.node(robot_state.via_node), robot_state.q_rad},
+                                              *oracle_, parallelism_, &added_stats);
+    roadmap.last += added_stats;
+    if (!ids.empty()) roadmap.robot_node = ids.back();
+  }
+  if (!valid(roadmap.robot_node)) {
     roadmap.robot_node = prm.add_node(robot_state.q_rad, *oracle_, parallelism_, &added_stats);
     roadmap.last += added_stats;
   }
+  roadmap.escaped = false;
+  if (!valid(roadmap.robot_node)) {
+    roadmap.robot_node = escape_node(buffers.get(buffer::kMap), robot_state.q_rad, prm);
+    roadmap.escaped = roadmap.robot_node >= 0;
+  }
+  if (valid(roadmap.robot_node) && config_.connect_goals > 0 &&
+      prm.neighbors(roadmap.robot_node).empty())
+    join_isolated_robot(roadmap);
 
   roadmap.view_config_nodes.assign(view_configs.configs.size(), -1);
   std::size_t added = 0;
@@ -262,7 +281,120 @@ void RoadmapStage::add_goals(BufferStore& buffers) {
     if (!bridges.empty()) roadmap.last += prm.add_samples(bridges, *oracle_, parallelism_);
   }
   roadmap.phases.bridges_ms = ms_since(t_bridges);
+  const Clock::time_point t_connect = Clock::now();
+  if (roadmap.robot_node >= 0 && config_.connect_goals > 0) connect_goals(view_configs, roadmap);
+  if (roadmap.robot_node < 0 || config_.connect_goals <= 0) roadmap.likely_paths.clear();
+  roadmap.phases.connect_ms = ms_since(t_connect);
   ++runs_;
+}
+
+void RoadmapStage::join_isolated_robot(Roadmap& roadmap) {
+  SbicPrm& prm = *roadmap.prm;
+  const JointVector& from = prm.node(roadmap.robot_node);
+  std::vector<std::pair<double, int>> by_distance;
+  for (int id = 0; id < prm.num_nodes(); ++id) {
+    if (id == roadmap.robot_node || prm.node_removed(id) || prm.neighbors(id).empty()) continue;
+    // Nearest by the joints that place the wrist (1-3): an aimed view differs from the node
+    // it was aimed from only by joints 4 and 5, so that node comes first.
+    double d2 = 0;
+    for (int j = 0; j < 3; ++j) d2 += std::pow(prm.node(id)[j] - from[j], 2);
+    by_distance.emplace_back(d2, id);
+  }
+  const std::size_t n = std::min<std::size_t>(by_distance.size(), 8);
+  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(n),
+                    by_distance.end());
+  for (std::size_t i = 0; i < n; ++i) {
+    TreeConnectConfig search = config_.connect;
+    search.seed = config_.prm.seed ^ (0x6a6f696eULL * (runs_ + 1)) ^ (i << 20);
+    const std::vector<JointVector> path =
+        tree_connect(from, prm.node(by_distance[i].second), prm.sampling_box(), *oracle_,
+                     prm.config().max_step_rad, search);
+    if (path.empty()) continue;
+    RoadmapStats stats;
+    const bool joined = !prm.add_path(path, *oracle_, parallelism_, &stats).empty();
+    roadmap.last += stats;
+    if (joined) return;
+  }
+}
+
+int RoadmapStage::escape_node(const VoxelGrid& map, const JointVector& q_rad,
+                              const SbicPrm& prm) const {
+  if (config_.escape_candidates <= 0) return -1;
+  ArmMapCheckConfig body = config_.check;
+  body.margin_m = 0.0;
+  const ArmMapChecker checker(map, body, parallelism_);
+  const MapOracle oracle(checker, robot_, X_FS_);
+  if (oracle.check(q_rad).status != ConfigStatus::kFree) return -1;
+  std::vector<std::pair<double, int>> by_distance;
+  for (int id = 0; id < prm.num_nodes(); ++id) {
+    if (prm.node_removed(id)) continue;
+    double d2 = 0;
+    for (int j = 0; j < 6; ++j) d2 += std::pow(prm.node(id)[j] - q_rad[j], 2);
+    by_distance.emplace_back(d2, id);
+  }
+  const std::size_t n = std::min(by_distance.size(),
+                                 static_cast<std::size_t>(config_.escape_candidates));
+  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(n),
+                    by_distance.end());
+  for (std::size_t i = 0; i < n; ++i) {
+    const int id = by_distance[i].second;
+    if (path_is_free({q_rad, prm.node(id)}, oracle, prm.config().max_step_rad)) return id;
+  }
+  return -1;
+}
+
+void RoadmapStage::connect_goals(const ViewConfigSet& view_configs, Roadmap& roadmap) {
+  SbicPrm& prm = *roadmap.prm;
+  const double step_rad = prm.config().max_step_rad;
+  const JointVector& from = prm.node(roadmap.robot_node);
+  std::vector<int> reachable = prm.component(roadmap.robot_node);
+  std::vector<std::vector<JointVector>> kept;
+  int tried = 0;
+  for (std::size_t i = 0; i < view_configs.configs.size() && tried < config_.connect_goals; ++i) {
+    const int node = roadmap.view_config_nodes[i];
+    if (node < 0) continue;
+    if (std::binary_search(reachable.begin(), reachable.end(), node)) break;
+    ++tried;
+    const JointVector& to = prm.node(node);
+    // The likely path kept for this goal, while no part of it is known to collide; else a new
+    // optimistic search (one path per goal, so that exploration keeps at one until it is known).
+    std::vector<JointVector> likely;
+    for (const std::vector<JointVector>& path : likely_paths_) {
+      if (path.back() != to) continue;
+      std::vector<JointVector> again = path;
+      again.front() = from;
+      if (for_each_path_step(again, step_rad, [&](const JointVector& q) {
+            return oracle_->check(q).status != ConfigStatus::kCollision;
+          }))
+        likely = std::move(again);
+      break;
+    }
+    TreeConnectConfig search = config_.connect;
+    search.seed = config_.prm.seed ^ (0x636f6e6e656374ULL * (runs_ + 1)) ^ (i << 20);
+    if (likely.empty()) {
+      search.through_unknown = true;
+      likely = tree_connect(from, to, prm.sampling_box(), *oracle_, step_rad, search);
+      search.through_unknown = false;
+    }
+    // Joined when the likely path is known free by now, or a search within the known-free
+    // space finds another.
+    std::vector<JointVector> path;
+    if (!likely.empty() && path_is_free(likely, *oracle_, step_rad)) path = likely;
+    if (path.empty()) path = tree_connect(from, to, prm.sampling_box(), *oracle_, step_rad, search);
+    if (!path.empty()) {
+      RoadmapStats stats;
+      const std::vector<int> ids = prm.add_path(path, *oracle_, parallelism_, &stats);
+      roadmap.last += stats;
+      if (!ids.empty()) {
+        ++roadmap.connected_goals;
+        reachable = prm.component(roadmap.robot_node);
+        continue;
+      }
+    }
+    if (!likely.empty()) kept.push_back(std::move(likely));
+  }
+  likely_paths_ = kept;
+  roadmap.likely_paths = std::move(kept);
 }
 
 }  // namespace insitu

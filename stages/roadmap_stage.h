@@ -26,6 +26,7 @@
 #include "stages/sbic_prm.h"
 #include "stages/stage.h"
 #include "stages/stage_names.h"
+#include "stages/tree_connect.h"
 
 namespace insitu {
 
@@ -109,6 +110,23 @@ struct RoadmapStageConfig {
   int bridge_goals = 8;
   int bridge_samples = 12;
   double bridge_sigma_rad = 0.17;
+  /// Then, for the free view configurations the roadmap still does not connect that come before
+  /// the first connected one in the planner's order (up to connect_goals of them a run): the
+  /// likely path to it from the robot's node, found by a tree search through free and unknown
+  /// configurations (stages/tree_connect.h, through_unknown) and kept from run to run while
+  /// no part of it is known to collide. If it is known free by now, or a tree search within
+  /// the known-free space finds another path, the path joins the roadmap
+  /// (SbicPrm::add_path()); otherwise it is left in Roadmap::likely_paths for exploration to
+  /// aim at. 0: off, the paper's roadmap alone.
+  int connect_goals = 4;
+  TreeConnectConfig connect;
+  /// When the arm's own configuration is not free with the safety margin (the last scan saw a
+  /// surface within the margin of its body), it may still leave: the nearest of this many
+  /// roadmap nodes (joint-space L2) to which the straight motion is free for the arm's body
+  /// without the margin becomes its node, the motion being the first of the next path. The
+  /// body itself stands in space that is free (it is there), so this asks only that the map
+  /// know no obstacle along the way. 0: off (the run stops: no path can start).
+  int escape_candidates = 20;
 };
 
 /// The whole update as one stage: update_prm(), then add_goals(). An iteration's graph runs the
@@ -132,7 +150,8 @@ class RoadmapStage final : public Stage {
   /// phases.prm_ms, last).
   void update_prm(BufferStore& buffers);
   /// The robot's node, the free view configurations as nodes and the bridge samples toward
-  /// those not connected yet: reads roadmap, robot_state, view_configs; writes roadmap.
+  /// those not connected yet: reads roadmap, robot_state, view_configs, map (the escape of
+  /// RoadmapStageConfig::escape_candidates); writes roadmap.
   void add_goals(BufferStore& buffers);
   /// update_prm() as the stage "roadmap_update" and add_goals() as "roadmap_goals".
   Stage& prm_stage() { return prm_stage_; }
@@ -143,6 +162,16 @@ class RoadmapStage final : public Stage {
 
  private:
   std::vector<JointVector> local_samples(const JointVector& centre_rad) const;
+  /// The tree searches of RoadmapStageConfig::connect_goals.
+  void connect_goals(const ViewConfigSet& view_configs, Roadmap& roadmap);
+  /// The arm's node has no edge (it stands where the roadmap has no nearby sample, e.g. at an
+  /// aimed view after a resume rebuilt the roadmap): a tree search within the known-free
+  /// space to the nearest connected nodes joins it (part of connect_goals).
+  void join_isolated_robot(Roadmap& roadmap);
+  /// RoadmapStageConfig::escape_candidates: the node the arm can leave to, or -1.
+  int escape_node(const VoxelGrid& map, const JointVector& q_rad, const SbicPrm& prm) const;
+  /// The likely paths of the last run (Roadmap::likely_paths), kept per goal.
+  std::vector<std::vector<JointVector>> likely_paths_;
 
   RobotConfig robot_;
   Pose X_FS_;
@@ -162,7 +191,9 @@ class RoadmapStage final : public Stage {
       return goals_ ? stage_name::kRoadmapGoals : stage_name::kRoadmapUpdate;
     }
     std::vector<std::string> reads() const override {
-      if (goals_) return buffer_names(buffer::kRoadmap, buffer::kRobotState, buffer::kViewConfigs);
+      if (goals_)
+        return buffer_names(buffer::kRoadmap, buffer::kRobotState, buffer::kViewConfigs,
+                            buffer::kMap);
       return buffer_names(buffer::kMap, buffer::kRobotState);
     }
     std::vector<std::string> writes() const override { return buffer_names(buffer::kRoadmap); }

@@ -96,6 +96,14 @@ int main(int argc, char** argv) {
                        "targets (paper)")
       ->capture_default_str()
       ->check(CLI::IsMember({"travel", "paper"}));
+  scan_cmd->add_option("--exploration", scan.exploration,
+                       "When no modeling view is reachable: aimed (also look along the likely "
+                       "paths to free views the roadmap cannot reach yet, from views aimed by the "
+                       "wrist, never again from a view that did not pay, and stop when "
+                       "exploration stops paying) or paper (the paper's MER view over the "
+                       "roadmap's nodes)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"aimed", "paper"}));
   scan_cmd->add_flag("--no-path-simplify{false}", scan.simplify_paths,
                      "Execute the roadmap's paths as they are (the paper's), without shortening "
                      "them within the known-free space first");

@@ -373,5 +373,41 @@ TEST(ScanLoop, DriverThatDiesEndsTheRunWithTheModelSoFarSaved) {
   EXPECT_GE(report["scans"].size(), 1u);
 }
 
+// --exploration aimed against the paper's exploration on the mug, 20 scans each: the paper's
+// MER over the roadmap's random nodes spends all of them exploring (its first modeling scan is
+// later), while the aimed views, the likely paths to the free views the roadmap cannot reach
+// and the focused weights reach modeling views sooner and model more of the mug, with no
+// contact. Every exploration scan but a last one has its realised gain in report.json.
+TEST(ScanLoop, AimedExplorationModelsSoonerThanThePapers) {
+  RunReport reports[2];
+  nlohmann::json scans[2];
+  for (int i = 0; i < 2; ++i) {
+    const fs::path out = fresh_dir(i == 0 ? "explore_aimed" : "explore_paper");
+    ScanOptions options;
+    options.scene_file = scene_file("mug");
+    options.out_dir = out;
+    options.max_scans = 20;
+    options.quiet = true;
+    options.exploration = i == 0 ? "aimed" : "paper";
+    reports[i] = run_scan(options);
+    scans[i] = read_json(out / "report.json")["scans"];
+    EXPECT_EQ(reports[i].safety.collisions, 0) << options.exploration;
+  }
+  const auto first_modeling = [](const nlohmann::json& list) {
+    for (const auto& s : list)
+      if (s["kind"] == "modeling") return s["index"].get<int>();
+    return static_cast<int>(list.size());
+  };
+  EXPECT_LT(first_modeling(scans[0]), first_modeling(scans[1]));
+  ASSERT_TRUE(reports[0].scans.back().coverage && reports[1].scans.back().coverage);
+  EXPECT_GT(*reports[0].scans.back().coverage, *reports[1].scans.back().coverage + 0.1);
+  for (const nlohmann::json& list : scans)
+    for (std::size_t k = 0; k + 1 < list.size(); ++k)
+      if (list[k]["kind"] == "exploration") {
+        ASSERT_TRUE(list[k].contains("exploration_realised_gain")) << "scan " << k;
+        EXPECT_GE(list[k]["exploration_realised_gain"].get<double>(), 0.0);
+      }
+}
+
 }  // namespace
 }  // namespace insitu
