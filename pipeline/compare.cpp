@@ -347,7 +347,9 @@ std::vector<CompareRun> compare_runs(const CompareOptions& options) {
                       quoted(scene.string()) + " --out " + quoted(run.dir.string()) +
                       " --planner " + planner + " --seed " + std::to_string(seed) +
                       " --max-scans " + std::to_string(options.max_scans) + " --threads " +
-                      std::to_string(options.threads) + " 2> " +
+                      std::to_string(options.threads) +
+                      (options.exploration.empty() ? "" : " --exploration " + options.exploration) +
+                      " 2> " +
                       quoted((run.dir / "scan.log").string());
         runs.push_back(std::move(run));
       }

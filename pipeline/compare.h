@@ -37,6 +37,8 @@ struct CompareOptions {
   std::filesystem::path out_dir;
   int max_scans = 60;                 ///< passed to every scan
   int threads = 2;                    ///< passed to every scan
+  /// Passed to every scan as --exploration ("aimed" or "paper"); empty: scan's default.
+  std::string exploration;
   bool list = false;   ///< print the run commands (one a line) and do nothing else
   bool merge = false;  ///< build the tables from DIR/runs/*/report.json; run nothing
   std::filesystem::path insitu_binary;  ///< the program the runs call

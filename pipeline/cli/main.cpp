@@ -133,6 +133,9 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--max-scans", compare.max_scans, "Passed to every scan")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
+  compare_cmd->add_option("--exploration", compare.exploration,
+                          "Passed to every scan (aimed or paper; default: scan's)")
+      ->check(CLI::IsMember({"aimed", "paper"}));
   compare_cmd->add_option("--threads", compare.threads, "Passed to every scan")
       ->capture_default_str()
       ->check(CLI::Range(1, 256));

@@ -176,6 +176,30 @@ class CompareCli : public ::testing::Test {
   fs::path dir_;
 };
 
+// --exploration reaches every run's command line, and only when given.
+TEST_F(CompareCli, ExplorationIsPassedToEveryRun) {
+  const std::string mug = (fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json").string();
+  for (const std::string mode : {"aimed", "paper", ""}) {
+    const auto out = testing::run_insitu(
+        "compare " + mug + " --seeds 2 --out " + (dir_ / "c").string() + " --list" +
+        (mode.empty() ? std::string() : " --exploration " + mode));
+    ASSERT_EQ(out.status, 0) << out.output;
+    std::istringstream in(out.output);
+    int lines = 0;
+    for (std::string line; std::getline(in, line); ++lines) {
+      if (mode.empty())
+        EXPECT_EQ(line.find("--exploration"), std::string::npos) << line;
+      else
+        EXPECT_NE(line.find(" --exploration " + mode + " "), std::string::npos) << line;
+    }
+    EXPECT_EQ(lines, 2);
+  }
+  EXPECT_EQ(testing::run_insitu("compare " + mug + " --out " + (dir_ / "c").string() +
+                                " --list --exploration foo")
+                .status,
+            2);
+}
+
 TEST_F(CompareCli, ListPrintsOneCommandPerRunAndRunsNothing) {
   const std::string mug = (fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json").string();
   const std::string table = (fs::path(INSITU_DATASETS_DIR) / "scenes/table.json").string();
