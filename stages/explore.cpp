@@ -33,6 +33,7 @@ ExploreConfig paper_exploration(ExploreConfig config) {
   config.focused = false;
   config.min_realised_fraction = 0.0;
   config.max_unpaid_scans = 0;
+  config.repeat_distance_m = -1.0;
   return config;
 }
 
@@ -229,7 +230,7 @@ void ExploreStage::run(BufferStore& buffers) {
     const std::size_t k = order[rank];
     const Candidate& c = candidates_[k];
     if (!(gains_[k] > min_gain)) break;
-    if (is_banned(c.q_rad)) {
+    if (is_banned(c.q_rad, poses_[k])) {
       ++skipped;
       continue;
     }
@@ -256,6 +257,7 @@ void ExploreStage::run(BufferStore& buffers) {
     last_weights_ = weights_;
     last_expected_ = gains_[k];
     last_goal_ = c.q_rad;
+    taken_.push_back(poses_[k]);
     out.kind = PlanKind::kExploration;
     out.length_rad = found.length_rad + (c.aimed ? joint_distance(path[path.size() - 2],
                                                                   c.q_rad)
@@ -275,7 +277,8 @@ void ExploreStage::run(BufferStore& buffers) {
                   c.aimed ? "aimed at unknown space by turning the wrist at" : "at", c.node,
                   o.x(), o.y(), o.z(), candidates_.size(), nodes_.size(), aimed,
                   skipped > 0 ? (", " + std::to_string(skipped) +
-                                 " better ones skipped as they did not pay before").c_str()
+                                 " better ones skipped: earlier views, or views that did not pay")
+                                    .c_str()
                               : "",
                   gains_[k], voxels_.size());
     out.detail = text + about + "; as " + plan.detail;
@@ -293,14 +296,21 @@ void ExploreStage::run(BufferStore& buffers) {
                                       "occupied or unknown"
                                 : std::string()) +
                (skipped > 0 ? "; " + std::to_string(skipped) +
-                                  " better views did not pay before and are not taken again"
+                                  " better views are earlier views, or views that did not pay, "
+                                  "and are not taken again"
                             : std::string()) +
                "; " + plan.detail;
 }
 
-bool ExploreStage::is_banned(const JointVector& q_rad) const {
+bool ExploreStage::is_banned(const JointVector& q_rad, const Pose& X_WS) const {
   for (const JointVector& b : banned_)
     if (joint_distance(b, q_rad) <= config_.ban_radius_rad) return true;
+  if (config_.repeat_distance_m < 0) return false;
+  const double min_cos = std::cos(config_.repeat_angle_rad);
+  for (const Pose& t : taken_)
+    if ((t.translation() - X_WS.translation()).norm() <= config_.repeat_distance_m &&
+        t.linear().col(2).dot(X_WS.linear().col(2)) >= min_cos)
+      return true;
   return false;
 }
 

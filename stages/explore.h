@@ -20,7 +20,8 @@
 ///    over the listed voxels no longer unknown; Plan::last_realised_gain, report.json's
 ///    exploration_realised_gain); a view that realised less than min_realised_fraction of its
 ///    expected gain is not chosen again, and max_unpaid_scans such scans in a row (no
-///    modeling scan between) end exploration: no further progress, with the reason.
+///    modeling scan between) end exploration: no further progress, with the reason;
+///  - no exploration view is taken twice (repeat_distance_m, repeat_angle_rad).
 /// A listed voxel that a chosen view was expected to see and that stayed unknown (most likely
 /// hidden by the arm itself, which the gain does not model) loses weight (miss_discount).
 /// Unknown space is never free for motion: every path is checked in the map before it is
@@ -86,6 +87,11 @@ struct ExploreConfig {
   /// its view (and any within ban_radius_rad of it, joint-space L2) is not chosen again.
   double min_realised_fraction = 0.2;
   double ban_radius_rad = 0.05;
+  /// No exploration view is taken again: a candidate whose scanner is within repeat_distance_m
+  /// of an earlier exploration view's and looks within repeat_angle_rad of its direction is
+  /// skipped (it would see what that scan saw). Off: repeat_distance_m < 0.
+  double repeat_distance_m = 0.05;
+  double repeat_angle_rad = deg_to_rad(15.0);
   /// After this many exploration scans in a row that did not pay (no modeling scan between),
   /// exploration stops: no further progress. 0: never.
   int max_unpaid_scans = 4;
@@ -137,7 +143,8 @@ class ExploreStage final : public Stage {
   /// Appends the aimed views of ExploreConfig::aim_clusters to candidates_; returns how many.
   std::size_t add_aimed_candidates(const VoxelGrid& map, const JointVector& robot_q,
                                    const SbicPrm& prm);
-  bool is_banned(const JointVector& q_rad) const;
+  /// Banned (min_realised_fraction), or a repeat of an earlier exploration view.
+  bool is_banned(const JointVector& q_rad, const Pose& X_WS) const;
 
   std::vector<Candidate> candidates_;
   std::vector<std::pair<std::uint32_t, float>> pairs_;
@@ -154,6 +161,7 @@ class ExploreStage final : public Stage {
   double last_expected_ = 0.0;
   JointVector last_goal_{};
   std::vector<JointVector> banned_;
+  std::vector<Pose> taken_;
   int unpaid_ = 0;
 };
 

@@ -10,6 +10,7 @@
 #include <string>
 #include <thread>
 
+#include <Eigen/Geometry>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -407,6 +408,41 @@ TEST(ScanLoop, AimedExplorationModelsSoonerThanThePapers) {
         ASSERT_TRUE(list[k].contains("exploration_realised_gain")) << "scan " << k;
         EXPECT_GE(list[k]["exploration_realised_gain"].get<double>(), 0.0);
       }
+}
+
+
+// On a lamp between two shelf boards (the suite's 09_lamp_shelf), exploration views from near
+// the same place keep seeing little: no exploration view is taken twice (the reported scanner
+// poses of two exploration scans are never within 4 cm and 14 degrees of each other, inside
+// the 5 cm and 15 degrees of the rule, for the joint noise), and the run ends by itself.
+TEST(ScanLoop, AimedExplorationTakesNoViewTwice) {
+  const fs::path out = fresh_dir("explore_no_repeat");
+  ScanOptions options;
+  options.scene_file = std::string(INSITU_DATASETS_DIR) + "/suite/09_lamp_shelf.json";
+  options.out_dir = out;
+  options.quiet = true;
+  options.exploration = "aimed";
+  const RunReport report = run_scan(options);
+  EXPECT_NE(report.termination, Termination::kMaxScans) << report.termination_detail;
+  EXPECT_EQ(report.safety.collisions, 0);
+  const nlohmann::json scans = read_json(out / "report.json")["scans"];
+  std::vector<Eigen::Vector3d> origins, axes;
+  for (const auto& s : scans) {
+    if (s["kind"] != "exploration") continue;
+    const auto& xyz = s["scanner_pose"]["xyz"];
+    const auto& q = s["scanner_pose"]["quat_wxyz"];
+    origins.emplace_back(xyz[0].get<double>(), xyz[1].get<double>(), xyz[2].get<double>());
+    axes.push_back(Eigen::Quaterniond(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(),
+                                      q[3].get<double>())
+                       .normalized() *
+                   Eigen::Vector3d::UnitZ());
+  }
+  ASSERT_GE(origins.size(), 4u);
+  for (std::size_t i = 0; i < origins.size(); ++i)
+    for (std::size_t j = i + 1; j < origins.size(); ++j)
+      EXPECT_FALSE((origins[i] - origins[j]).norm() <= 0.04 &&
+                   axes[i].dot(axes[j]) >= std::cos(14.0 * M_PI / 180.0))
+          << "exploration scans " << i << " and " << j << " are the same view";
 }
 
 }  // namespace
