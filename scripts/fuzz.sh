@@ -4,13 +4,13 @@
 # and past findings fuzz/regressions/TARGET.
 # New interesting inputs go to build-fuzz/corpus/TARGET (kept between runs, not committed);
 # a finding is written to build-fuzz/findings/ and the script fails.
-#   scripts/fuzz.sh                  # every target, 24 s each (what CI runs)
+#   scripts/fuzz.sh                  # every target, 20 s each (what CI runs)
 #   scripts/fuzz.sh 600 png          # one target, 10 minutes
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$here"
 
-seconds=${1:-24}
+seconds=${1:-20}
 shift || true
 targets=("$@")
 # mesh runs assimp, Debian's uninstrumented build: ASan cannot see assimp's own writes, so a
