@@ -18,16 +18,10 @@ Eigen::Vector3d direction_in_scanner(const RobotConfig& robot, const Pose& X_FS,
   return n > 0 ? Eigen::Vector3d(d / n) : Eigen::Vector3d::Zero();
 }
 
-}  // namespace
-
-double aim_error_rad(const RobotConfig& robot, const Pose& X_FS, const Eigen::Vector3d& p_W,
-                     const JointVector& q_rad) {
-  const Eigen::Vector3d d = direction_in_scanner(robot, X_FS, p_W, q_rad);
-  if (d.squaredNorm() == 0) return M_PI;
+// The angle of the unit direction d (scanner frame) from the scanner's +z axis, radians.
+double off_axis_rad(const Eigen::Vector3d& d) {
   return std::atan2(std::hypot(d.x(), d.y()), d.z());
 }
-
-namespace {
 
 // Gauss-Newton from *q_rad; true when it ends within tolerance.
 bool aim_from(const RobotConfig& robot, const Pose& X_FS, const Eigen::Vector3d& p_W,
@@ -38,7 +32,7 @@ bool aim_from(const RobotConfig& robot, const Pose& X_FS, const Eigen::Vector3d&
   for (int it = 0; it <= kIterations; ++it) {
     const Eigen::Vector3d d = direction_in_scanner(robot, X_FS, p_W, q);
     if (d.squaredNorm() == 0) return false;
-    if (d.z() > 0 && std::atan2(std::hypot(d.x(), d.y()), d.z()) <= tolerance_rad) return true;
+    if (d.z() > 0 && off_axis_rad(d) <= tolerance_rad) return true;
     if (it == kIterations) break;
     // Aim for (0, 0) from the front; from behind, (x, y) is pushed outward through the side.
     Eigen::Vector2d e(d.x(), d.y());
@@ -67,6 +61,12 @@ bool aim_from(const RobotConfig& robot, const Pose& X_FS, const Eigen::Vector3d&
 }
 
 }  // namespace
+
+double aim_error_rad(const RobotConfig& robot, const Pose& X_FS, const Eigen::Vector3d& p_W,
+                     const JointVector& q_rad) {
+  const Eigen::Vector3d d = direction_in_scanner(robot, X_FS, p_W, q_rad);
+  return d.squaredNorm() == 0 ? M_PI : off_axis_rad(d);
+}
 
 bool aim_wrist(const RobotConfig& robot, const Pose& X_FS, const Eigen::Vector3d& p_W,
                JointVector* q_rad, double tolerance_rad) {

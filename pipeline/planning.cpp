@@ -36,6 +36,12 @@ bool second_tier_active(const BufferStore& buffers) {
 
 }  // namespace
 
+PlanningConfig with_paper_exploration(PlanningConfig config) {
+  config.explore = paper_exploration(config.explore);
+  config.roadmap.connect_goals = 0;
+  return config;
+}
+
 Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parallelism)
     : config_(with_margin(config)),
       nbv_(make_view_planner(config.planner,

@@ -73,6 +73,11 @@ struct PlanningConfig {
   std::uint64_t seed = 1;
 };
 
+/// `config` with the paper's exploration alone (Algorithm 3; `--exploration paper`): the
+/// explore stage's additions off (paper_exploration(), stages/explore.h) and the roadmap's
+/// tree searches and likely paths off (RoadmapStageConfig::connect_goals 0).
+PlanningConfig with_paper_exploration(PlanningConfig config);
+
 class Planning {
  public:
   Planning(const Scene& scene, PlanningConfig config, Parallelism parallelism);

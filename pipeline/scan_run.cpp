@@ -294,8 +294,7 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
     throw InputError("--view-order", "--view-order", "expected \"travel\" or \"paper\", got \"" +
                                              options.view_order + "\"");
   if (options.exploration == "paper") {
-    planning_config_.explore = paper_exploration(planning_config_.explore);
-    planning_config_.roadmap.connect_goals = 0;
+    planning_config_ = with_paper_exploration(planning_config_);
   } else if (options.exploration != "aimed") {
     throw InputError("--exploration", "--exploration",
                      "expected \"aimed\" or \"paper\", got \"" + options.exploration + "\"");
@@ -436,7 +435,8 @@ bool ScanRun::next() {
     entry.exploration_gain = next.plan.gain;
   }
   entry.why = next.plan.detail;
-  // The robot now stands on the goal node (within its joint noise).
+  // The robot now stands on the goal node (within its joint noise), or, after an aimed
+  // exploration view (no goal node), at the end of a wrist motion from via_node.
   robot_.node = next.plan.goal_node;
   robot_.via_node = next.plan.goal_node < 0 ? next.plan.via_node : -1;
   report_.compute_ms.push_back(compute_wall_ms(run));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "kernels/arm_geometry.h"
 #include "kernels/arm_map_check.h"
@@ -12,21 +13,6 @@
 #include "stages/tree_connect.h"
 
 namespace insitu {
-namespace {
-
-// The path's configurations at steps of at most step_rad on every joint, its ends included.
-std::vector<JointVector> densify(const std::vector<JointVector>& path, double step_rad) {
-  std::vector<JointVector> out;
-  if (path.empty()) return out;
-  out.push_back(path.front());
-  for_each_path_step(path, step_rad, [&](const JointVector& q) {
-    out.push_back(q);
-    return true;
-  });
-  return out;
-}
-
-}  // namespace
 
 ExploreConfig paper_exploration(ExploreConfig config) {
   config.aim_clusters = 0;
@@ -141,13 +127,17 @@ void ExploreStage::run(BufferStore& buffers) {
   if (!roadmap.likely_paths.empty()) {
     std::size_t on_paths = 0;
     for (const std::vector<JointVector>& path : roadmap.likely_paths) {
+      // Its configurations at steps of at most path_step_rad on every joint, its ends included.
       bool first = true;
-      for (const JointVector& q : densify(path, config_.path_step_rad)) {
-        if (roadmap.oracle->check(q).status != ConfigStatus::kUnknown) continue;
+      const auto add_if_unknown = [&](const JointVector& q) {
+        if (roadmap.oracle->check(q).status != ConfigStatus::kUnknown) return true;
         add_target(q, first, config_.path_weight);
         first = false;
         ++on_paths;
-      }
+        return true;
+      };
+      add_if_unknown(path.front());
+      for_each_path_step(path, config_.path_step_rad, add_if_unknown);
     }
     about += " and " + std::to_string(on_paths) +
              " unknown configurations on the likely paths to " +
@@ -207,11 +197,12 @@ void ExploreStage::run(BufferStore& buffers) {
   nodes_ = roadmap.prm->component(roadmap.robot_node);
   nodes_.erase(std::remove(nodes_.begin(), nodes_.end(), roadmap.robot_node), nodes_.end());
   candidates_.clear();
-  for (int node : nodes_) candidates_.push_back({node, roadmap.prm->node(node), false});
-  const std::size_t aimed = add_aimed_candidates(map, robot.q_rad, *roadmap.prm);
-  poses_.resize(candidates_.size());
-  for (std::size_t i = 0; i < candidates_.size(); ++i)
-    poses_[i] = robot_.X_WB * forward_kinematics(robot_, candidates_[i].q_rad) * X_FS_;
+  poses_.clear();
+  for (int node : nodes_) {
+    candidates_.push_back({node, roadmap.prm->node(node), false});
+    poses_.push_back(scanner_pose(candidates_.back().q_rad));
+  }
+  const std::size_t aimed = add_aimed_candidates(map, robot.q_rad);
   gains_.assign(candidates_.size(), 0.0);
   if (!candidates_.empty() && !voxels_.empty())
     gain_.compute(map, voxels_.size(), voxels_.data(), weights_.data(), poses_.size(),
@@ -314,65 +305,58 @@ bool ExploreStage::is_banned(const JointVector& q_rad, const Pose& X_WS) const {
   return false;
 }
 
-std::size_t ExploreStage::add_aimed_candidates(const VoxelGrid& map, const JointVector& robot_q,
-                                               const SbicPrm& prm) {
+Pose ExploreStage::scanner_pose(const JointVector& q_rad) const {
+  return robot_.X_WB * forward_kinematics(robot_, q_rad) * X_FS_;
+}
+
+std::size_t ExploreStage::add_aimed_candidates(const VoxelGrid& map, const JointVector& robot_q) {
   if (config_.aim_clusters == 0 || config_.aim_nodes == 0 || voxels_.empty() || nodes_.empty())
     return 0;
   // Clusters: the listed voxels by blocks of 8^3, their weights summed, at the weighted mean
   // of their centres; the heaviest first (ties: the lower block key).
   struct Cluster {
-    std::uint64_t key = 0;
     double weight = 0;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   };
-  std::vector<Cluster> clusters;
-  const Eigen::Vector3i& dims = map.dims();
+  std::map<std::uint64_t, Cluster> blocks;
   for (std::size_t i = 0; i < voxels_.size(); ++i) {
-    const std::uint32_t v = voxels_[i];
-    const Eigen::Vector3i ijk(static_cast<int>(v % dims.x()),
-                              static_cast<int>((v / dims.x()) % dims.y()),
-                              static_cast<int>(v / (static_cast<std::uint32_t>(dims.x()) *
-                                                    static_cast<std::uint32_t>(dims.y()))));
+    const Eigen::Vector3i ijk = map.voxel_of_index(voxels_[i]);
     const std::uint64_t key = (static_cast<std::uint64_t>(ijk.z() / 8) << 40) |
                               (static_cast<std::uint64_t>(ijk.y() / 8) << 20) |
                               static_cast<std::uint64_t>(ijk.x() / 8);
-    if (clusters.empty() || clusters.back().key != key) {
-      auto it = std::find_if(clusters.begin(), clusters.end(),
-                             [&](const Cluster& c) { return c.key == key; });
-      if (it == clusters.end()) {
-        clusters.push_back({key, 0.0, Eigen::Vector3d::Zero()});
-        it = clusters.end() - 1;
-      }
-      std::iter_swap(it, clusters.end() - 1);
-    }
-    clusters.back().weight += weights_[i];
-    clusters.back().sum += weights_[i] * map.center_W(ijk);
+    Cluster& cluster = blocks[key];
+    cluster.weight += weights_[i];
+    cluster.sum += weights_[i] * map.center_W(ijk);
   }
-  std::sort(clusters.begin(), clusters.end(), [](const Cluster& a, const Cluster& b) {
-    return a.weight > b.weight || (a.weight == b.weight && a.key < b.key);
+  std::vector<std::pair<std::uint64_t, Cluster>> clusters(blocks.begin(), blocks.end());
+  std::stable_sort(clusters.begin(), clusters.end(), [](const auto& a, const auto& b) {
+    return a.second.weight > b.second.weight;
   });
-  // The reachable nodes nearest the robot in joint space first: short motions.
-  std::vector<std::pair<double, int>> by_distance;
-  for (int node : nodes_) by_distance.emplace_back(joint_distance(robot_q, prm.node(node)), node);
+  // The reachable nodes nearest the robot in joint space first: short motions. Entry i of
+  // nodes_ is candidate i, whose pose poses_[i] already holds.
+  std::vector<std::pair<double, std::size_t>> by_distance;
+  for (std::size_t i = 0; i < nodes_.size(); ++i)
+    by_distance.emplace_back(joint_distance(robot_q, candidates_[i].q_rad), i);
   std::sort(by_distance.begin(), by_distance.end());
   std::size_t added = 0;
   const std::size_t n_clusters = std::min(clusters.size(), config_.aim_clusters);
   for (std::size_t c = 0; c < n_clusters; ++c) {
-    if (!(clusters[c].weight > 0)) break;
-    const Eigen::Vector3d p_W = clusters[c].sum / clusters[c].weight;
+    const Cluster& cluster = clusters[c].second;
+    if (!(cluster.weight > 0)) break;
+    const Eigen::Vector3d p_W = cluster.sum / cluster.weight;
     std::size_t taken = 0;
-    for (const auto& [distance, node] : by_distance) {
-      JointVector q = prm.node(node);
-      const Pose X_WS = robot_.X_WB * forward_kinematics(robot_, q) * X_FS_;
-      const double range = (p_W - X_WS.translation()).norm();
+    for (const auto& [distance, i] : by_distance) {
+      const double range = (p_W - poses_[i].translation()).norm();
       if (range < config_.aim_min_range_m || range > config_.aim_max_range_m) continue;
+      JointVector q = candidates_[i].q_rad;
       if (!aim_wrist(robot_, X_FS_, p_W, &q)) continue;
       bool within = true;
       for (int j = 0; j < 6; ++j)
         within = within && q[j] >= robot_.joint_limits[j].lo_rad &&
                  q[j] <= robot_.joint_limits[j].hi_rad;
       if (!within) continue;
-      candidates_.push_back({node, q, true});
+      candidates_.push_back({nodes_[i], q, true});
+      poses_.push_back(scanner_pose(q));
       ++added;
       if (++taken >= config_.aim_nodes) break;
     }

@@ -103,8 +103,8 @@ struct ExploreConfig {
 };
 
 /// `config` with everything past the paper's Algorithm 3 off: no aimed views, the paper's
-/// weights, no bans and no stop when exploration stops paying (the likely paths are the
-/// roadmap's: RoadmapStageConfig::connect_goals 0 turns them off).
+/// weights, no bans or repeat rule, and no stop when exploration stops paying. The likely
+/// paths are the roadmap's (pipeline/planning.h's with_paper_exploration() turns off both).
 ExploreConfig paper_exploration(ExploreConfig config);
 
 class ExploreStage final : public Stage {
@@ -140,9 +140,11 @@ class ExploreStage final : public Stage {
     JointVector q_rad{};   ///< the view's configuration
     bool aimed = false;
   };
-  /// Appends the aimed views of ExploreConfig::aim_clusters to candidates_; returns how many.
-  std::size_t add_aimed_candidates(const VoxelGrid& map, const JointVector& robot_q,
-                                   const SbicPrm& prm);
+  /// Appends the aimed views of ExploreConfig::aim_clusters to candidates_ and their scanner
+  /// poses to poses_ (which hold the node candidates' already); returns how many.
+  std::size_t add_aimed_candidates(const VoxelGrid& map, const JointVector& robot_q);
+  /// The scanner frame in the world at q_rad.
+  Pose scanner_pose(const JointVector& q_rad) const;
   /// Banned (min_realised_fraction), or a repeat of an earlier exploration view.
   bool is_banned(const JointVector& q_rad, const Pose& X_WS) const;
 

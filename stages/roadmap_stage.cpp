@@ -159,6 +159,30 @@ bool MapOracle::witness_changed(const ConfigCheck& check) const {
   return now != then;
 }
 
+namespace {
+
+// The `count` nodes (not removed, `keep(id)` true) nearest q_rad by the L2 distance over its
+// first `joints` joints, nearest first (ties: the lower id).
+template <class Keep>
+std::vector<int> nearest_nodes(const SbicPrm& prm, const JointVector& q_rad, int joints,
+                               std::size_t count, Keep&& keep) {
+  std::vector<std::pair<double, int>> by_distance;
+  for (int id = 0; id < prm.num_nodes(); ++id) {
+    if (prm.node_removed(id) || !keep(id)) continue;
+    double d2 = 0;
+    for (int j = 0; j < joints; ++j) d2 += std::pow(prm.node(id)[j] - q_rad[j], 2);
+    by_distance.emplace_back(d2, id);
+  }
+  const std::size_t n = std::min(by_distance.size(), count);
+  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(n),
+                    by_distance.end());
+  std::vector<int> ids;
+  for (std::size_t i = 0; i < n; ++i) ids.push_back(by_distance[i].second);
+  return ids;
+}
+
+}  // namespace
+
 RoadmapStage::RoadmapStage(const RobotConfig& robot, const Pose& X_FS, RoadmapStageConfig config,
                            Parallelism parallelism)
     : robot_(robot), X_FS_(X_FS), config_(config), parallelism_(parallelism) {}
@@ -283,7 +307,6 @@ void RoadmapStage::add_goals(BufferStore& buffers) {
   roadmap.phases.bridges_ms = ms_since(t_bridges);
   const Clock::time_point t_connect = Clock::now();
   if (roadmap.robot_node >= 0 && config_.connect_goals > 0) connect_goals(view_configs, roadmap);
-  if (roadmap.robot_node < 0 || config_.connect_goals <= 0) roadmap.likely_paths.clear();
   roadmap.phases.connect_ms = ms_since(t_connect);
   ++runs_;
 }
@@ -291,23 +314,16 @@ void RoadmapStage::add_goals(BufferStore& buffers) {
 void RoadmapStage::join_isolated_robot(Roadmap& roadmap) {
   SbicPrm& prm = *roadmap.prm;
   const JointVector& from = prm.node(roadmap.robot_node);
-  std::vector<std::pair<double, int>> by_distance;
-  for (int id = 0; id < prm.num_nodes(); ++id) {
-    if (id == roadmap.robot_node || prm.node_removed(id) || prm.neighbors(id).empty()) continue;
-    // Nearest by the joints that place the wrist (1-3): an aimed view differs from the node
-    // it was aimed from only by joints 4 and 5, so that node comes first.
-    double d2 = 0;
-    for (int j = 0; j < 3; ++j) d2 += std::pow(prm.node(id)[j] - from[j], 2);
-    by_distance.emplace_back(d2, id);
-  }
-  const std::size_t n = std::min<std::size_t>(by_distance.size(), 8);
-  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(n),
-                    by_distance.end());
-  for (std::size_t i = 0; i < n; ++i) {
+  // Nearest by the joints that place the wrist (1-3): an aimed view differs from the node it
+  // was aimed from only by joints 4 and 5, so that node comes first.
+  const std::vector<int> nearest = nearest_nodes(prm, from, 3, 8, [&](int id) {
+    return id != roadmap.robot_node && !prm.neighbors(id).empty();
+  });
+  for (std::size_t i = 0; i < nearest.size(); ++i) {
     TreeConnectConfig search = config_.connect;
     search.seed = config_.prm.seed ^ (0x6a6f696eULL * (runs_ + 1)) ^ (i << 20);
     const std::vector<JointVector> path =
-        tree_connect(from, prm.node(by_distance[i].second), prm.sampling_box(), *oracle_,
+        tree_connect(from, prm.node(nearest[i]), prm.sampling_box(), *oracle_,
                      prm.config().max_step_rad, search);
     if (path.empty()) continue;
     RoadmapStats stats;
@@ -325,21 +341,9 @@ int RoadmapStage::escape_node(const VoxelGrid& map, const JointVector& q_rad,
   const ArmMapChecker checker(map, body, parallelism_);
   const MapOracle oracle(checker, robot_, X_FS_);
   if (oracle.check(q_rad).status != ConfigStatus::kFree) return -1;
-  std::vector<std::pair<double, int>> by_distance;
-  for (int id = 0; id < prm.num_nodes(); ++id) {
-    if (prm.node_removed(id)) continue;
-    double d2 = 0;
-    for (int j = 0; j < 6; ++j) d2 += std::pow(prm.node(id)[j] - q_rad[j], 2);
-    by_distance.emplace_back(d2, id);
-  }
-  const std::size_t n = std::min(by_distance.size(),
-                                 static_cast<std::size_t>(config_.escape_candidates));
-  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(n),
-                    by_distance.end());
-  for (std::size_t i = 0; i < n; ++i) {
-    const int id = by_distance[i].second;
+  for (int id : nearest_nodes(prm, q_rad, 6, static_cast<std::size_t>(config_.escape_candidates),
+                              [](int) { return true; }))
     if (path_is_free({q_rad, prm.node(id)}, oracle, prm.config().max_step_rad)) return id;
-  }
   return -1;
 }
 
@@ -359,7 +363,7 @@ void RoadmapStage::connect_goals(const ViewConfigSet& view_configs, Roadmap& roa
     // The likely path kept for this goal, while no part of it is known to collide; else a new
     // optimistic search (one path per goal, so that exploration keeps at one until it is known).
     std::vector<JointVector> likely;
-    for (const std::vector<JointVector>& path : likely_paths_) {
+    for (const std::vector<JointVector>& path : roadmap.likely_paths) {
       if (path.back() != to) continue;
       std::vector<JointVector> again = path;
       again.front() = from;
@@ -393,7 +397,6 @@ void RoadmapStage::connect_goals(const ViewConfigSet& view_configs, Roadmap& roa
     }
     if (!likely.empty()) kept.push_back(std::move(likely));
   }
-  likely_paths_ = kept;
   roadmap.likely_paths = std::move(kept);
 }
 

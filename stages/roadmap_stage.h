@@ -170,8 +170,6 @@ class RoadmapStage final : public Stage {
   void join_isolated_robot(Roadmap& roadmap);
   /// RoadmapStageConfig::escape_candidates: the node the arm can leave to, or -1.
   int escape_node(const VoxelGrid& map, const JointVector& q_rad, const SbicPrm& prm) const;
-  /// The likely paths of the last run (Roadmap::likely_paths), kept per goal.
-  std::vector<std::vector<JointVector>> likely_paths_;
 
   RobotConfig robot_;
   Pose X_FS_;
