@@ -25,6 +25,20 @@ namespace fs = std::filesystem;
 
 const char* const kLevelNames[] = {"80", "90", "95"};
 
+constexpr const char* kBaselineSuffix = "-baseline";
+
+bool is_baseline(const std::string& name) {
+  const std::string suffix = kBaselineSuffix;
+  return name.size() > suffix.size() &&
+         name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+/// The planner `scan` is given for a compare planner name.
+std::string scan_planner(const std::string& name) {
+  return is_baseline(name) ? name.substr(0, name.size() - std::string(kBaselineSuffix).size())
+                           : name;
+}
+
 const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& where) {
   if (!j.is_object() || !j.contains(key))
     throw std::runtime_error("report.json: " + where + "/" + key + ": missing");
@@ -62,10 +76,19 @@ constexpr const char* kPlannerColours[] = {"#d62728", "#1f77b4", "#2ca02c", "#ff
 
 }  // namespace
 
+std::vector<std::string> compare_planner_names() {
+  std::vector<std::string> names = view_planner_names();
+  names.push_back(std::string("torabi") + kBaselineSuffix);
+  return names;
+}
+
 RunFigures run_figures(const nlohmann::json& report) {
   RunFigures f;
   f.scene = field(report, "scene", "").get<std::string>();
   f.planner = field(report, "planner", "").get<std::string>();
+  if (report.contains("baseline") && report["baseline"].is_boolean() &&
+      report["baseline"].get<bool>())
+    f.planner += kBaselineSuffix;
   f.seed = field(report, "seed", "").get<std::uint64_t>();
   f.termination = field(report, "termination", "").get<std::string>();
   const nlohmann::json& scans = field(report, "scans", "");
@@ -345,10 +368,14 @@ std::vector<CompareRun> compare_runs(const CompareOptions& options) {
         run.command = "mkdir -p " + quoted(run.dir.string()) + " && " +
                       quoted(options.insitu_binary.string()) + " scan " +
                       quoted(scene.string()) + " --out " + quoted(run.dir.string()) +
-                      " --planner " + planner + " --seed " + std::to_string(seed) +
+                      " --planner " + scan_planner(planner) +
+                      (is_baseline(planner) ? " --baseline" : "") + " --seed " +
+                      std::to_string(seed) +
                       " --max-scans " + std::to_string(options.max_scans) + " --threads " +
                       std::to_string(options.threads) +
-                      (options.exploration.empty() ? "" : " --exploration " + options.exploration) +
+                      (options.exploration.empty() || is_baseline(planner)
+                           ? ""
+                           : " --exploration " + options.exploration) +
                       " 2> " +
                       quoted((run.dir / "scan.log").string());
         runs.push_back(std::move(run));
@@ -381,7 +408,7 @@ int run_compare(const CompareOptions& given) {
   options.scenes = scene_files(given.scenes);
   // A run without --planners uses the planner `scan` uses (--merge takes every planner found).
   if (!options.merge && options.planners.empty()) options.planners = {PlanningConfig{}.planner};
-  const std::vector<std::string> known = view_planner_names();
+  const std::vector<std::string> known = compare_planner_names();
   for (const std::string& p : options.planners)
     if (std::find(known.begin(), known.end(), p) == known.end())
       throw InputError("", "--planners", "no planner named '" + p + "'");

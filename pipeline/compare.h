@@ -30,7 +30,7 @@ namespace insitu {
 
 struct CompareOptions {
   std::vector<std::filesystem::path> scenes;
-  /// names of view_planner_names(); empty: scan's default (PlanningConfig::planner), or with
+  /// names of compare_planner_names(); empty: scan's default (PlanningConfig::planner), or with
   /// `merge` every planner the run folders hold
   std::vector<std::string> planners;
   int seeds = 3;                      ///< seeds 1 .. seeds
@@ -44,6 +44,11 @@ struct CompareOptions {
   std::filesystem::path insitu_binary;  ///< the program the runs call
   bool quiet = false;
 };
+
+/// The names --planners takes: view_planner_names(), and "torabi-baseline", the paper-faithful
+/// baseline (`scan --planner torabi --baseline`, pipeline/scan_run.h; --exploration is not
+/// passed to it). A report.json with "baseline": true is that planner name's in the tables.
+std::vector<std::string> compare_planner_names();
 
 /// The coverage levels of the tables.
 inline constexpr double kCompareLevels[] = {0.80, 0.90, 0.95};

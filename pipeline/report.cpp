@@ -172,6 +172,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
               {"table1", table1_json(table1(report))},
               {"faults", faults}};
   if (report.resumed_scans) out["resumed_scans"] = *report.resumed_scans;
+  if (report.baseline) out["baseline"] = true;
   if (report.min_view_fraction) out["min_view_fraction"] = *report.min_view_fraction;
   if (report.second_tier_fraction) out["second_tier_fraction"] = *report.second_tier_fraction;
   return out;

@@ -107,6 +107,8 @@ struct RunReport {
   /// `scan`'s --min-view-fraction and --second-tier-fraction (the 15% rule and its second
   /// tier), for the torabi planner; none for the other planners and for `process`.
   std::optional<double> min_view_fraction, second_tier_fraction;
+  /// `scan --baseline` (pipeline/scan_run.h): report.json's "baseline": true; absent otherwise.
+  bool baseline = false;
   Termination termination = Termination::kNoProgress;
   std::string termination_detail;   ///< a sentence saying why the run ended
   std::vector<ScanRecord> scans;

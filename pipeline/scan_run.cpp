@@ -14,6 +14,7 @@
 #include "pipeline/run_outputs.h"
 #include "pipeline/scan_loop.h"
 #include "pipeline/scheduler.h"
+#include "pipeline/stop_rules.h"
 #include "pipeline/sim/clearance.h"
 #include "pipeline/sim/evaluate.h"
 #include "pipeline/sim/sim_executor.h"
@@ -34,6 +35,10 @@ void check_scan_options(const ScanOptions& options, const Scene& scene) {
   const std::vector<std::string> planners = view_planner_names();
   if (std::find(planners.begin(), planners.end(), options.planner) == planners.end())
     throw InputError("", "--planner", "no planner named '" + options.planner + "'");
+  if (options.modeling_stop_scans && *options.modeling_stop_scans < 0)
+    throw InputError("", "--modeling-stop-scans", "must be at least 0 (0: never)");
+  if (!(options.modeling_stop_fraction >= 0.0 && options.modeling_stop_fraction < 1.0))
+    throw InputError("", "--modeling-stop-fraction", "must be in [0, 1)");
   if (!(options.min_view_fraction >= 0.0 && options.min_view_fraction < 1.0))
     throw InputError("", "--min-view-fraction", "must be in [0, 1)");
   if (!(options.second_tier_fraction >= 0.0 &&
@@ -309,6 +314,7 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
 
   report_.scene = scene.name;
   report_.planner = options.planner;
+  report_.baseline = options.baseline;
   report_.seed = options.seed;
   if (options.planner == "torabi") {
     report_.min_view_fraction = options.min_view_fraction;
@@ -379,6 +385,15 @@ bool ScanRun::next() {
             (given_up == 0 ? std::string()
                            : ", besides " + std::to_string(given_up) +
                                  " that the views aimed at them could not see"));
+    return false;
+  }
+  std::string stopped;
+  if (modeling_stopped_paying(
+          report_.scans,
+          ModelingStopRule{options_.modeling_stop_scans.value_or(0),
+                           options_.modeling_stop_fraction},
+          &stopped)) {
+    end(Termination::kNoProgress, stopped);
     return false;
   }
   if (static_cast<int>(report_.scans.size()) >= options_.max_scans) {
@@ -531,7 +546,20 @@ bool ScanRun::finish_after(const StageError& error) {
 
 }  // namespace
 
-RunReport run_scan(const ScanOptions& options) {
+ScanOptions effective_options(const ScanOptions& options) {
+  ScanOptions out = options;
+  if (options.baseline) {
+    out.exploration = "paper";
+    out.view_order = "paper";
+    out.simplify_paths = false;
+    out.modeling_stop_scans = 0;
+  }
+  if (!out.modeling_stop_scans) out.modeling_stop_scans = out.planner == "torabi" ? 4 : 0;
+  return out;
+}
+
+RunReport run_scan(const ScanOptions& given) {
+  const ScanOptions options = effective_options(given);
   const auto started = Clock::now();
   const Scene scene = load_scene(options.scene_file);
   check_scan_options(options, scene);

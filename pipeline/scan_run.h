@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "pipeline/report.h"
@@ -18,6 +19,13 @@ struct ScanOptions {
   /// --complete-targets: the model counts as complete when no more than this many targets are
   /// left to plan for (the paper's "empty, or a small number in practice").
   int complete_targets = 20;
+  /// --modeling-stop-scans, --modeling-stop-fraction: this many modeling scans in a row that
+  /// each grew the model by less than this share of its size end the run no_progress
+  /// (pipeline/stop_rules.h); 0 scans: never. Not given: 4 for the torabi planner, whose
+  /// --complete-targets can miss the end (new targets at the edges of a surface already seen),
+  /// and 0 for the others, which the comparison runs as their authors did, to max_scans.
+  std::optional<int> modeling_stop_scans;
+  double modeling_stop_fraction = 0.01;
   /// --min-view-fraction: the paper's 15% rule (NbvConfig::min_fraction): a modeling viewpoint
   /// is worth visiting only if it sees more than this share of the targets planned for.
   double min_view_fraction = 0.15;
@@ -54,8 +62,17 @@ struct ScanOptions {
   /// wrist views, focused weights, views that did not pay not taken again, and a stop when
   /// exploration stops paying; stages/explore.h, stages/roadmap_stage.h) or "paper" (the
   /// paper's MER over the roadmap's nodes alone, Algorithm 3).
-  std::string exploration = "paper";
+  std::string exploration = "aimed";
+  /// --baseline: the paper-faithful loop, what issue 19's robot times are measured against:
+  /// the options above as the paper has them (exploration and view_order "paper", paths not
+  /// simplified, modeling_stop_scans 0), whatever they were given as. report.json says so
+  /// ("baseline": true). It takes the scans main took before them (at 12baea5).
+  bool baseline = false;
 };
+
+/// `options` with the baseline's settings applied when options.baseline, and
+/// modeling_stop_scans given its planner's value where it was not given.
+ScanOptions effective_options(const ScanOptions& options);
 
 /// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.
 /// The dataset is extended scan by scan (schemas/dataset.h), so a kill at any instant leaves

@@ -55,6 +55,15 @@ int main(int argc, char** argv) {
                        "The model is complete when at most this many targets are left")
       ->capture_default_str()
       ->check(CLI::Range(0, 1000000));
+  scan_cmd->add_option("--modeling-stop-scans", scan.modeling_stop_scans,
+                       "This many modeling scans in a row that each grew the model by less than "
+                       "--modeling-stop-fraction of its size end the run (no_progress); 0: never; "
+                       "default: 4 for the torabi planner, 0 for the others")
+      ->check(CLI::Range(0, 100000));
+  scan_cmd->add_option("--modeling-stop-fraction", scan.modeling_stop_fraction,
+                       "The share of the model's points a modeling scan must add to pay")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.999999));
   scan_cmd->add_option("--min-view-fraction", scan.min_view_fraction,
                        "The paper's 15% rule: a modeling viewpoint is worth visiting only if it "
                        "sees more than this share of the targets planned for")
@@ -107,6 +116,13 @@ int main(int argc, char** argv) {
   scan_cmd->add_flag("--no-path-simplify{false}", scan.simplify_paths,
                      "Execute the roadmap's paths as they are (the paper's), without shortening "
                      "them within the known-free space first");
+  CLI::Option* baseline = scan_cmd->add_flag(
+      "--baseline", scan.baseline,
+      "The paper-faithful loop that robot times are measured against: --exploration paper "
+      "--view-order paper --no-path-simplify --modeling-stop-scans 0");
+  for (const char* name :
+       {"--exploration", "--view-order", "--no-path-simplify", "--modeling-stop-scans"})
+    baseline->excludes(scan_cmd->get_option(name));
   scan_cmd->add_flag("--resume", scan.resume,
                      "Continue the run recorded in OUT/dataset (a killed run): re-process its "
                      "scans, restore the arm and the planner, then plan on; --max-scans counts "
@@ -125,7 +141,7 @@ int main(int argc, char** argv) {
                           "Planners, comma-separated (default: scan's, torabi; with --merge: every "
                           "planner in OUT/runs)")
       ->delimiter(',')
-      ->check(CLI::IsMember(insitu::view_planner_names()));
+      ->check(CLI::IsMember(insitu::compare_planner_names()));
   compare_cmd->add_option("--seeds", compare.seeds, "Seeds 1..N for every scene and planner")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));

@@ -13,6 +13,8 @@
 #include <regex>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -249,6 +251,20 @@ TEST_F(CliTest, MissingSceneFileAndBadOptionsExitTwo) {
                                    : "--second-tier-fraction";
     EXPECT_NE(r.output.find(option), std::string::npos) << bad << ": " << r.output;
     EXPECT_FALSE(fs::exists(dir_ / "rule")) << bad;
+  }
+  // The modeling stop's options, and --baseline beside an option it fixes.
+  for (const auto& [bad, option] : std::vector<std::pair<std::string, std::string>>{
+           {"--modeling-stop-scans -1", "--modeling-stop-scans"},
+           {"--modeling-stop-fraction 1", "--modeling-stop-fraction"},
+           {"--modeling-stop-fraction -0.5", "--modeling-stop-fraction"},
+           {"--baseline --exploration aimed", "--exploration"},
+           {"--baseline --view-order travel", "--view-order"},
+           {"--baseline --no-path-simplify", "--no-path-simplify"},
+           {"--baseline --modeling-stop-scans 2", "--modeling-stop-scans"}}) {
+    const Outcome r = run("scan " + scene + " --out " + (dir_ / "stop").string() + " " + bad);
+    EXPECT_EQ(r.status, 2) << bad;
+    EXPECT_NE(r.output.find(option), std::string::npos) << bad << ": " << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "stop")) << bad;
   }
   EXPECT_EQ(run("frobnicate").status, 2);
 }

@@ -4,6 +4,7 @@
 
 #include "pipeline/compare.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -93,6 +94,19 @@ TEST(Compare, ScansToCoverageFromAReport) {
   EXPECT_FALSE(f.robot_s_to[0]) << "a report without motion_s and scan_s has no robot time";
 }
 
+// A report of `scan --baseline` stands for the planner name "torabi-baseline" in the tables.
+TEST(Compare, ABaselineReportIsTheBaselinesPlanner) {
+  nlohmann::json report =
+      hand_made_report("mug", "torabi", 1, {0.5, 0.85, 0.92, 0.96}, "complete", 3.0, 100);
+  EXPECT_EQ(run_figures(report).planner, "torabi");
+  report["baseline"] = true;
+  EXPECT_EQ(run_figures(report).planner, "torabi-baseline");
+  report["baseline"] = false;
+  EXPECT_EQ(run_figures(report).planner, "torabi");
+  const std::vector<std::string> names = compare_planner_names();
+  EXPECT_NE(std::find(names.begin(), names.end(), "torabi-baseline"), names.end());
+}
+
 TEST(Compare, RobotTimeToCoverageSumsTheMotionsAndScansUpToTheScanThatReachedIt) {
   nlohmann::json report =
       hand_made_report("mug", "torabi", 1, {0.5, 0.85, 0.92, 0.96}, "complete", 3.0, 100);
@@ -176,6 +190,14 @@ class CompareCli : public ::testing::Test {
   fs::path dir_;
 };
 
+// The lines of a command's output (the commands of --list).
+std::vector<std::string> lines_of(const std::string& output) {
+  std::vector<std::string> lines;
+  std::istringstream in(output);
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  return lines;
+}
+
 // --exploration reaches every run's command line, and only when given.
 TEST_F(CompareCli, ExplorationIsPassedToEveryRun) {
   const std::string mug = (fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json").string();
@@ -200,6 +222,24 @@ TEST_F(CompareCli, ExplorationIsPassedToEveryRun) {
             2);
 }
 
+// torabi-baseline runs `scan --planner torabi --baseline` in its own folder, and --exploration
+// (which the baseline fixes) is not passed to it.
+TEST_F(CompareCli, TheBaselineRunsScanWithBaseline) {
+  const std::string mug = (fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json").string();
+  const auto out = testing::run_insitu("compare " + mug +
+                                       " --planners torabi,torabi-baseline --seeds 1 --out " +
+                                       (dir_ / "c").string() + " --list --exploration aimed");
+  ASSERT_EQ(out.status, 0) << out.output;
+  const std::vector<std::string> lines = lines_of(out.output);
+  ASSERT_EQ(lines.size(), 2u) << out.output;
+  EXPECT_NE(lines[0].find("runs/mug-torabi-1'"), std::string::npos) << lines[0];
+  EXPECT_EQ(lines[0].find("--baseline"), std::string::npos) << lines[0];
+  EXPECT_NE(lines[0].find(" --exploration aimed"), std::string::npos) << lines[0];
+  EXPECT_NE(lines[1].find("runs/mug-torabi-baseline-1'"), std::string::npos) << lines[1];
+  EXPECT_NE(lines[1].find(" --planner torabi --baseline "), std::string::npos) << lines[1];
+  EXPECT_EQ(lines[1].find("--exploration"), std::string::npos) << lines[1];
+}
+
 TEST_F(CompareCli, ListPrintsOneCommandPerRunAndRunsNothing) {
   const std::string mug = (fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json").string();
   const std::string table = (fs::path(INSITU_DATASETS_DIR) / "scenes/table.json").string();
@@ -207,9 +247,7 @@ TEST_F(CompareCli, ListPrintsOneCommandPerRunAndRunsNothing) {
                                        " --planners torabi,rear-side-voxel --seeds 2 --max-scans 7 --out " +
                                        (dir_ / "c").string() + " --list");
   ASSERT_EQ(out.status, 0) << out.output;
-  std::vector<std::string> lines;
-  std::istringstream in(out.output);
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  const std::vector<std::string> lines = lines_of(out.output);
   ASSERT_EQ(lines.size(), 8u) << out.output;
   // Seed-major: every scene and planner at seed 1 first.
   const char* expected_ids[] = {"mug-torabi-1",  "mug-rear-side-voxel-1",  "table-torabi-1",
@@ -245,9 +283,7 @@ TEST_F(CompareCli, AFolderStandsForItsSceneFiles) {
   const auto out = testing::run_insitu("compare " + scenes.string() + " --seeds 1 --out " +
                                        (dir_ / "c").string() + " --list");
   ASSERT_EQ(out.status, 0) << out.output;
-  std::vector<std::string> lines;
-  std::istringstream listed(out.output);
-  for (std::string line; std::getline(listed, line);) lines.push_back(line);
+  const std::vector<std::string> lines = lines_of(out.output);
   ASSERT_EQ(lines.size(), 2u) << out.output;
   const std::string a = " scan '" + (scenes / "a.json").string() + "'";
   const std::string b = " scan '" + (scenes / "b.json").string() + "'";

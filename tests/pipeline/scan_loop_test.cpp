@@ -213,9 +213,10 @@ TEST(ScanLoop, TableEndsByItselfModelledAndSafe) { expect_full_run("table"); }
 // The chair ends by itself and safely, but short of 95%: the back rest's and back legs' rear
 // faces (+x, 17% of the observable surface) and the seat's underside (-z, 21%) are seen from
 // few viewpoints the UR10e can reach free of the chair, the floor and the wall (issue 5). It
-// reaches 0.682 at seed 1, most of it from the second tier of the 15% rule (without it: 0.586),
-// so the bound fails if that tier stops working; the view space of schemas/view_tensor.h that
-// spread all four spheres between 0.30 m and the box reached only 0.50.
+// reaches 0.739 at seed 1 (0.682 with the paper's exploration), much of it from the second tier
+// of the 15% rule (the paper's exploration without it: 0.586), so the bound fails if that tier
+// stops working; the view space of schemas/view_tensor.h that spread all four spheres between
+// 0.30 m and the box reached only 0.50.
 TEST(ScanLoop, ChairEndsByItselfAndSafe) {
   int second_tier = 0;
   expect_full_run("chair", 0.65, &second_tier);
@@ -314,6 +315,37 @@ TEST(ScanLoop, SimplifiedPathsAreShorterAndChangeNoScan) {
   EXPECT_LT(reports[0]["totals"]["path_length_rad"].get<double>(),
             0.9 * reports[1]["totals"]["path_length_rad"].get<double>());
   EXPECT_LT(reports[0]["totals"]["motion_s"].get<double>(), reports[1]["totals"]["motion_s"].get<double>());
+}
+
+// The paper-faithful baseline that issue 19's robot times are measured against: the same build
+// with its additions switched off by options (the paper's exploration, view order and paths,
+// and no modeling stop) takes the very scans that main took at 12baea5, before any of them:
+// tests/pipeline/baseline_12baea5_mug.json holds each scan's kind and reported joints from
+// that commit's `insitu scan datasets/scenes/mug.json --seed 1`.
+TEST(ScanLoop, TheBaselineTakesTheScansOfMainAt12baea5) {
+  const nlohmann::json recorded =
+      read_json(fs::path(INSITU_SOURCE_DIR) / "tests/pipeline/baseline_12baea5_mug.json");
+  const fs::path out = fresh_dir("baseline");
+  ScanOptions options;
+  options.scene_file = scene_file("mug");
+  options.out_dir = out;
+  options.quiet = true;
+  options.exploration = "paper";
+  options.view_order = "paper";
+  options.simplify_paths = false;
+  options.modeling_stop_scans = 0;
+  const RunReport report = run_scan(options);
+  EXPECT_EQ(report.termination, Termination::kComplete) << report.termination_detail;
+  const nlohmann::json scans = read_json(out / "report.json")["scans"];
+  const nlohmann::json& expected = recorded["scans"];
+  ASSERT_EQ(scans.size(), expected.size());
+  for (std::size_t k = 0; k < scans.size(); ++k) {
+    EXPECT_EQ(scans[k]["kind"], expected[k]["kind"]) << "scan " << k;
+    for (std::size_t j = 0; j < 6; ++j)
+      EXPECT_NEAR(scans[k]["joint_deg"][j].get<double>(), expected[k]["joint_deg"][j].get<double>(),
+                  1e-9)
+          << "scan " << k << ", joint " << j + 1;
+  }
 }
 
 // A home that does not look at the object box: the mug's with the base turned half a turn.
