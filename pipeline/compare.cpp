@@ -93,13 +93,19 @@ RunFigures run_figures(const nlohmann::json& report) {
   f.termination = field(report, "termination", "").get<std::string>();
   const nlohmann::json& scans = field(report, "scans", "");
   std::vector<double> robot_s;  // after each scan, while every scan has its times
+  int exploration = 0;
   for (const nlohmann::json& s : scans) {
+    const std::string kind = s.contains("kind") ? s["kind"].get<std::string>() : "";
+    if (kind == "exploration") ++exploration;
+    if (kind == "modeling" && !f.first_modeling_scan)
+      f.first_modeling_scan = static_cast<int>(f.coverage.size()) + 1;
     f.coverage.push_back(s.contains("coverage") ? s["coverage"].get<double>() : 0.0);
     if (s.contains("motion_s") && s.contains("scan_s") && robot_s.size() + 1 == f.coverage.size())
       robot_s.push_back((robot_s.empty() ? 0.0 : robot_s.back()) + s["motion_s"].get<double>() +
                         s["scan_s"].get<double>());
   }
   f.scans = static_cast<int>(f.coverage.size());
+  f.exploration_share = f.scans > 0 ? static_cast<double>(exploration) / f.scans : 0.0;
   for (int l = 0; l < 3; ++l)
     for (std::size_t i = 0; i < f.coverage.size(); ++i)
       if (f.coverage[i] >= kCompareLevels[l]) {
@@ -155,7 +161,7 @@ std::vector<GroupFigures> group_figures(const std::vector<RunFigures>& runs,
     g.scene = sorted[i]->scene;
     g.planner = sorted[i]->planner;
     g.runs = j - i;
-    std::vector<double> to[3], robot_to[3], final_coverage, scans, path, compute;
+    std::vector<double> to[3], robot_to[3], final_coverage, scans, path, compute, first, share;
     std::size_t longest = 0;
     for (std::size_t k = i; k < j; ++k) {
       const RunFigures& r = *sorted[k];
@@ -165,6 +171,8 @@ std::vector<GroupFigures> group_figures(const std::vector<RunFigures>& runs,
         if (r.robot_s_to[l]) robot_to[l].push_back(*r.robot_s_to[l]);
       final_coverage.push_back(r.final_coverage);
       scans.push_back(r.scans);
+      if (r.first_modeling_scan) first.push_back(*r.first_modeling_scan);
+      share.push_back(r.exploration_share);
       path.push_back(r.path_length_rad);
       compute.push_back(r.compute_median_ms);
       ++g.terminations[r.termination];
@@ -174,6 +182,8 @@ std::vector<GroupFigures> group_figures(const std::vector<RunFigures>& runs,
     for (int l = 0; l < 3; ++l) g.robot_s_to[l] = spread_of(robot_to[l]);
     g.final_coverage = spread_of(final_coverage);
     g.scans = spread_of(scans);
+    g.first_modeling_scan = spread_of(first);
+    g.exploration_share = spread_of(share);
     g.path_length_rad = spread_of(path);
     g.compute_median_ms = spread_of(compute);
     g.mean_coverage.assign(longest, 0.0);
@@ -209,7 +219,8 @@ std::string scans_to_text(const Spread& s, std::size_t runs) {
 constexpr const char* kIntro =
     "Per scene and planner, over the seeds: mean (min-max). Scans are counted from 1 (the "
     "initial scan included); scans to X% are over the runs that reached X% (with how many "
-    "did, where not all). Robot time to X%: the arm's motion and scanning, seconds, from the "
+    "did, where not all); so is the first modeling scan. Exploration share: exploration scans "
+    "over all the run's scans. Robot time to X%: the arm's motion and scanning, seconds, from the "
     "start to the scan that reached X% (\"not timed\" for reports without it). Path length in "
     "joint space, radians. Compute: the median compute "
     "per iteration of each run (wall time: varies from run to run).";
@@ -221,14 +232,18 @@ std::string missing_text(std::size_t missing_runs) {
 // The columns of a scene's table; wall-time figures (compute) last.
 constexpr const char* kTableColumns[] = {
     "planner", "runs", "scans to 80%", "scans to 90%", "scans to 95%", "final coverage", "scans",
-    "termination", "path length, rad", "robot time to 80%, s", "robot time to 90%, s",
+    "first modeling scan", "exploration share", "termination", "path length, rad", "robot time to 80%, s", "robot time to 90%, s",
     "robot time to 95%, s", "compute per iteration, ms"};
 
 std::vector<std::string> table_cells(const GroupFigures& g) {
   std::vector<std::string> cells{g.planner, std::to_string(g.runs)};
   for (int l = 0; l < 3; ++l) cells.push_back(scans_to_text(g.scans_to[l], g.runs));
-  cells.insert(cells.end(), {spread_text(g.final_coverage, 3), spread_text(g.scans, 1),
-                             terminations_text(g.terminations), spread_text(g.path_length_rad, 1)});
+  cells.insert(cells.end(),
+               {spread_text(g.final_coverage, 3), spread_text(g.scans, 1),
+                g.first_modeling_scan.n == 0 ? std::string("none")
+                                             : scans_to_text(g.first_modeling_scan, g.runs),
+                spread_text(g.exploration_share, 2), terminations_text(g.terminations),
+                spread_text(g.path_length_rad, 1)});
   for (int l = 0; l < 3; ++l)
     cells.push_back(g.robot_s_to[l].n == 0 && g.scans_to[l].n > 0
                         ? std::string("not timed")
@@ -292,8 +307,10 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
     csv << ",reached_" << l << ",scans_to_" << l << "_mean,scans_to_" << l << "_min,scans_to_" << l
         << "_max";
   csv << ",final_coverage_mean,final_coverage_min,final_coverage_max,scans_mean,scans_min,"
-         "scans_max,complete,no_progress,max_scans,path_length_rad_mean,path_length_rad_min,"
-         "path_length_rad_max";
+         "scans_max,first_modeling_runs,first_modeling_scan_mean,first_modeling_scan_min,"
+         "first_modeling_scan_max,exploration_share_mean,exploration_share_min,"
+         "exploration_share_max,complete,no_progress,max_scans,path_length_rad_mean,"
+         "path_length_rad_min,path_length_rad_max";
   for (const char* l : kLevelNames)
     csv << ",robot_s_to_" << l << "_mean,robot_s_to_" << l << "_min,robot_s_to_" << l << "_max";
   csv << ",compute_median_ms_mean,compute_median_ms_min,compute_median_ms_max\n";
@@ -310,6 +327,9 @@ std::string compare_csv(const std::vector<GroupFigures>& groups) {
       csv << "," << g.scans_to[l].n << ","
           << (g.scans_to[l].n ? spread(g.scans_to[l], 2) : std::string(",,"));
     csv << "," << spread(g.final_coverage, 4) << "," << spread(g.scans, 2) << ","
+        << g.first_modeling_scan.n << ","
+        << (g.first_modeling_scan.n ? spread(g.first_modeling_scan, 2) : std::string(",,"))
+        << "," << spread(g.exploration_share, 3) << ","
         << count("complete") << "," << count("no_progress") << "," << count("max_scans") << ","
         << spread(g.path_length_rad, 3);
     for (int l = 0; l < 3; ++l)
@@ -323,12 +343,14 @@ std::string runs_csv(const std::vector<RunFigures>& runs) {
   std::ostringstream csv;
   csv << "scene,planner,seed,scans,termination,scans_to_80,scans_to_90,scans_to_95,"
          "final_coverage,path_length_rad,robot_s_to_80,robot_s_to_90,robot_s_to_95,"
-         "compute_median_ms,wall_s\n";
+         "first_modeling_scan,exploration_share,compute_median_ms,wall_s\n";
   for (const RunFigures& r : runs) {
     csv << r.scene << "," << r.planner << "," << r.seed << "," << r.scans << "," << r.termination;
     for (int l = 0; l < 3; ++l) csv << "," << (r.scans_to[l] ? std::to_string(*r.scans_to[l]) : "");
     csv << "," << fixed(r.final_coverage, 4) << "," << fixed(r.path_length_rad, 3);
     for (int l = 0; l < 3; ++l) csv << "," << (r.robot_s_to[l] ? fixed(*r.robot_s_to[l], 1) : "");
+    csv << "," << (r.first_modeling_scan ? std::to_string(*r.first_modeling_scan) : "") << ","
+        << fixed(r.exploration_share, 3);
     csv << "," << fixed(r.compute_median_ms, 1) << "," << fixed(r.wall_s, 1) << "\n";
   }
   return csv.str();

@@ -12,7 +12,8 @@
 ///
 /// The figures of one run, from its report.json (contract §4): scans to reach coverage c = the
 /// smallest n such that scan n - 1 (scans counted from 1, the initial scan included) has
-/// coverage >= c, or not reached; final coverage = the last scan's; termination; path length
+/// coverage >= c, or not reached; final coverage = the last scan's; the first modeling scan
+/// and the share of exploration scans (the figures of issue 19's bars); termination; path length
 /// = totals.path_length_rad; compute = totals.compute.median_ms (per iteration, median). Per
 /// scene and planner: the mean and the min-max over the runs (for scans-to-c over the runs that
 /// reached c, with how many did), and the count of each termination.
@@ -66,6 +67,10 @@ struct RunFigures {
   std::optional<double> robot_s_to[3];
   double final_coverage = 0;
   int scans = 0;
+  /// The number (counted from 1) of the first modeling scan; empty if the run took none.
+  std::optional<int> first_modeling_scan;
+  /// Exploration scans over all the run's scans (the initial scan included), in [0, 1].
+  double exploration_share = 0;
   double path_length_rad = 0;
   double compute_median_ms = 0;
   double wall_s = 0;
@@ -89,6 +94,8 @@ struct GroupFigures {
   Spread scans_to[3];  ///< over the runs that reached the level (n = how many did)
   Spread robot_s_to[3];  ///< the same, in robot time (over the runs that have it)
   Spread final_coverage, scans, path_length_rad, compute_median_ms;
+  Spread first_modeling_scan;  ///< over the runs that took a modeling scan (n = how many did)
+  Spread exploration_share;
   std::map<std::string, int> terminations;
   /// Mean coverage over the runs after scan n (index n - 1); a run that ended earlier counts
   /// with its final coverage.

@@ -94,6 +94,31 @@ TEST(Compare, ScansToCoverageFromAReport) {
   EXPECT_FALSE(f.robot_s_to[0]) << "a report without motion_s and scan_s has no robot time";
 }
 
+// Issue 19's two figures: the first modeling scan (counted from 1) and the exploration share.
+TEST(Compare, FirstModelingScanAndExplorationShare) {
+  nlohmann::json report =
+      hand_made_report("mug", "torabi", 1, {0.1, 0.1, 0.2, 0.6, 0.9}, "complete", 3.0, 100);
+  report["scans"][1]["kind"] = "exploration";
+  report["scans"][2]["kind"] = "exploration";
+  const RunFigures f = run_figures(report);
+  ASSERT_TRUE(f.first_modeling_scan);
+  EXPECT_EQ(*f.first_modeling_scan, 4);
+  EXPECT_DOUBLE_EQ(f.exploration_share, 2.0 / 5.0);
+  report["scans"][3]["kind"] = "exploration";
+  report["scans"][4]["kind"] = "exploration";
+  const RunFigures g = run_figures(report);
+  EXPECT_FALSE(g.first_modeling_scan) << "a run that never modelled";
+  EXPECT_DOUBLE_EQ(g.exploration_share, 4.0 / 5.0);
+  const std::vector<GroupFigures> groups = group_figures({f, g}, {}, {});
+  ASSERT_EQ(groups.size(), 1u);
+  EXPECT_EQ(groups[0].first_modeling_scan.n, 1u);
+  EXPECT_DOUBLE_EQ(groups[0].first_modeling_scan.mean, 4.0);
+  EXPECT_DOUBLE_EQ(groups[0].exploration_share.mean, 0.6);
+  EXPECT_NE(compare_markdown(groups, 0).find("| 4.0, 1/2 runs | 0.60 (0.40-0.80) |"),
+            std::string::npos)
+      << compare_markdown(groups, 0);
+}
+
 // A report of `scan --baseline` stands for the planner name "torabi-baseline" in the tables.
 TEST(Compare, ABaselineReportIsTheBaselinesPlanner) {
   nlohmann::json report =
@@ -352,7 +377,10 @@ TEST_F(CompareCli, MergeBuildsTheTablesFromRunFolders) {
   // torabi before random: the registry's order.
   EXPECT_LT(md.find("| torabi |"), md.find("| random |"));
   const std::string runs = read_file(out / "runs.csv");
-  EXPECT_NE(runs.find("mug,torabi,2,4,max_scans,2,3,,0.9400,5.000,,,,120.0,12.5"), std::string::npos) << runs;
+  // The first modeling scan is scan 2 (the first after the initial one), and none explores.
+  EXPECT_NE(runs.find("mug,torabi,2,4,max_scans,2,3,,0.9400,5.000,,,,2,0.000,120.0,12.5"),
+            std::string::npos)
+      << runs;
   EXPECT_TRUE(fs::exists(out / "compare.csv"));
   // The page: compare.md's table and the scene's coverage plot, a line per planner; the dots
   // hold the mean over the seeds after each scan (a run that ended counts with its last value).
