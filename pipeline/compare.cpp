@@ -232,8 +232,9 @@ std::string missing_text(std::size_t missing_runs) {
 // The columns of a scene's table; wall-time figures (compute) last.
 constexpr const char* kTableColumns[] = {
     "planner", "runs", "scans to 80%", "scans to 90%", "scans to 95%", "final coverage", "scans",
-    "first modeling scan", "exploration share", "termination", "path length, rad", "robot time to 80%, s", "robot time to 90%, s",
-    "robot time to 95%, s", "compute per iteration, ms"};
+    "first modeling scan", "exploration share", "termination", "path length, rad",
+    "robot time to 80%, s", "robot time to 90%, s", "robot time to 95%, s",
+    "compute per iteration, ms"};
 
 std::vector<std::string> table_cells(const GroupFigures& g) {
   std::vector<std::string> cells{g.planner, std::to_string(g.runs)};
