@@ -370,6 +370,16 @@ void for_pose_blocks(std::size_t num_poses, Parallelism parallelism, Fn&& fn) {
 
 }  // namespace
 
+ExplorationGainConfig ExplorationGainConfig::for_scanner(const ScannerConfig& scanner,
+                                                         double prior_occupancy) {
+  ExplorationGainConfig c;
+  c.fov_rad = scanner.fov_rad;
+  c.min_range_m = scanner.min_range_m;
+  c.max_range_m = scanner.max_range_m;
+  c.prior_occupancy = prior_occupancy;
+  return c;
+}
+
 bool ExplorationGainConfig::is_valid(std::string* error) const {
   auto fail = [&](const char* message) {
     if (error) *error = message;

@@ -54,6 +54,7 @@
 
 #include "kernels/parallel.h"
 #include "schemas/pose.h"
+#include "schemas/scanner_config.h"
 #include "schemas/voxel_grid.h"
 
 namespace insitu {
@@ -68,6 +69,9 @@ struct ExplorationGainConfig {
   /// p_occ: prior probability that an unknown voxel is occupied, in [0, 1]; see the file
   /// comment for the default.
   double prior_occupancy = 0.1;
+
+  /// The field of view and range limits of `scanner`, with the given p_occ.
+  static ExplorationGainConfig for_scanner(const ScannerConfig& scanner, double prior_occupancy);
 
   /// True if every field is in range; otherwise false with a message naming the field.
   bool is_valid(std::string* error) const;

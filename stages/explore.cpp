@@ -25,12 +25,11 @@ ExploreConfig paper_exploration(ExploreConfig config) {
 
 ExploreStage::ExploreStage(const RobotConfig& robot, const ScannerConfig& scanner,
                            ExploreConfig config, Parallelism parallelism)
-    : robot_(robot), X_FS_(scanner.X_FS), config_(config), parallelism_(parallelism) {
-  gain_config_.fov_rad = scanner.fov_rad;
-  gain_config_.min_range_m = scanner.min_range_m;
-  gain_config_.max_range_m = scanner.max_range_m;
-  gain_config_.prior_occupancy = config_.prior_occupancy;
-}
+    : robot_(robot),
+      X_FS_(scanner.X_FS),
+      config_(config),
+      gain_config_(ExplorationGainConfig::for_scanner(scanner, config.prior_occupancy)),
+      parallelism_(parallelism) {}
 
 void ExploreStage::run(BufferStore& buffers) {
   const Plan& plan = buffers.get(buffer::kPlan);

@@ -104,27 +104,19 @@ class ExploreStageTest : public ::testing::Test {
     return b;
   }
 
-  ExplorationGainConfig gain_config(const ExploreConfig& config) const {
-    ExplorationGainConfig g;
-    g.fov_rad = scanner_.fov_rad;
-    g.min_range_m = scanner_.min_range_m;
-    g.max_range_m = scanner_.max_range_m;
-    g.prior_occupancy = config.prior_occupancy;
-    return g;
-  }
-
   // The brute-force gain of every node the robot can reach (but its own), each unknown voxel
   // weighted `weight`, in ascending node order.
   std::vector<std::pair<int, double>> reference_gains(const ExploreConfig& config,
                                                       float weight) const {
     std::vector<std::pair<int, double>> out;
     const std::vector<float> weights(unknown_.size(), weight);
+    const auto gain_config = ExplorationGainConfig::for_scanner(scanner_, config.prior_occupancy);
     for (int node : prm_->component(robot_node_)) {
       if (node == robot_node_) continue;
       const Pose X_WS = robot_.X_WB * forward_kinematics(robot_, prm_->node(node)) * scanner_.X_FS;
       double gain = 0;
       exploration_gain_reference(map_, unknown_.size(), unknown_.data(), weights.data(), 1, &X_WS,
-                                 gain_config(config), &gain);
+                                 gain_config, &gain);
       out.emplace_back(node, gain);
     }
     return out;
