@@ -544,8 +544,8 @@ bool ScanRun::finish_after(const StageError& error) {
   return false;
 }
 
-}  // namespace
-
+// `options` with the baseline's settings applied when options.baseline, and
+// modeling_stop_scans given its planner's value where it was not given.
 ScanOptions effective_options(const ScanOptions& options) {
   ScanOptions out = options;
   if (options.baseline) {
@@ -557,6 +557,8 @@ ScanOptions effective_options(const ScanOptions& options) {
   if (!out.modeling_stop_scans) out.modeling_stop_scans = out.planner == "torabi" ? 4 : 0;
   return out;
 }
+
+}  // namespace
 
 RunReport run_scan(const ScanOptions& given) {
   const ScanOptions options = effective_options(given);

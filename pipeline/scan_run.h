@@ -70,10 +70,6 @@ struct ScanOptions {
   bool baseline = false;
 };
 
-/// `options` with the baseline's settings applied when options.baseline, and
-/// modeling_stop_scans given its planner's value where it was not given.
-ScanOptions effective_options(const ScanOptions& options);
-
 /// Runs the loop and writes DIR/dataset/ and DIR/report.json (contract §4), each atomically.
 /// The dataset is extended scan by scan (schemas/dataset.h), so a kill at any instant leaves
 /// a valid dataset that `process` rebuilds and `--resume` continues.
