@@ -317,9 +317,9 @@ TEST(ScanLoop, SimplifiedPathsAreShorterAndChangeNoScan) {
   EXPECT_LT(reports[0]["totals"]["motion_s"].get<double>(), reports[1]["totals"]["motion_s"].get<double>());
 }
 
-// The paper-faithful baseline that issue 19's robot times are measured against: the same build
-// with its additions switched off by options (the paper's exploration, view order and paths,
-// and no modeling stop) takes the very scans that main took at 12baea5, before any of them:
+// The paper-faithful baseline that issue 19's robot times are measured against: --baseline,
+// the same build with its additions switched off (the paper's exploration, view order and
+// paths, and no modeling stop), takes the very scans that main took at 12baea5, before them:
 // tests/pipeline/baseline_12baea5_mug.json holds each scan's kind and reported joints from
 // that commit's `insitu scan datasets/scenes/mug.json --seed 1`.
 TEST(ScanLoop, TheBaselineTakesTheScansOfMainAt12baea5) {
@@ -330,13 +330,12 @@ TEST(ScanLoop, TheBaselineTakesTheScansOfMainAt12baea5) {
   options.scene_file = scene_file("mug");
   options.out_dir = out;
   options.quiet = true;
-  options.exploration = "paper";
-  options.view_order = "paper";
-  options.simplify_paths = false;
-  options.modeling_stop_scans = 0;
+  options.baseline = true;
   const RunReport report = run_scan(options);
   EXPECT_EQ(report.termination, Termination::kComplete) << report.termination_detail;
-  const nlohmann::json scans = read_json(out / "report.json")["scans"];
+  const nlohmann::json json = read_json(out / "report.json");
+  EXPECT_EQ(json.value("baseline", false), true);
+  const nlohmann::json& scans = json["scans"];
   const nlohmann::json& expected = recorded["scans"];
   ASSERT_EQ(scans.size(), expected.size());
   for (std::size_t k = 0; k < scans.size(); ++k) {
