@@ -24,7 +24,7 @@ RegisterConfig perception_register_config(const std::optional<PoseSigma>& pose_s
 Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
                        const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism,
                        std::optional<PoseSigma> pose_sigma, bool refine_poses,
-                       BufferStore* buffers)
+                       bool boundary_targets, BufferStore* buffers)
     : parallelism_(parallelism),
       refine_poses_(refine_poses),
       ingest_(scanner, object_bbox),
@@ -37,7 +37,8 @@ Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& work
                                                       .scan_poses = buffer::kScanPoses}
                               : IntegrateStageBuffers{}),
       refine_(scanner, MultiViewConfig{}, object_bbox, pose_sigma, parallelism),
-      targets_(scanner, object_bbox, TargetConfig{}, parallelism,
+      targets_(scanner, object_bbox, TargetConfig{.boundary_targets = boundary_targets},
+               parallelism,
                TargetStageBuffers{.registration = refine_poses ? buffer::kRefined
                                                                : buffer::kRegistration}),
       mesh_(MeshConfig{}, MeshStageBuffers{}, parallelism),
@@ -84,6 +85,7 @@ void Perception::describe(ScanRecord* record) const {
   record->registration = to_string(registration().status);
   record->model_X_WS = registered_X_WS();
   record->targets = static_cast<int>(targets().size());
+  record->boundary_targets = static_cast<int>(targets().count(TargetKind::kBoundary));
   record->model_points = static_cast<int>(model().size());
 }
 

@@ -58,12 +58,14 @@ class Perception {
   /// `refine_poses` adds the multi-view refinement (stage "refine", stages/multiview_refine.h)
   /// after registration: every scan's pose is re-estimated with all the others after each
   /// scan, and the model is integrated again when earlier poses move.
+  /// `boundary_targets` adds the targets on the model's open boundary to Algorithm 1's
+  /// (TargetConfig::boundary_targets, stages/targets.h step 6); false: the paper's targets.
   /// `buffers`, when given, is the store of a larger graph the perception stages are part of
   /// (pipeline/scan_loop.h; it must outlive this); otherwise Perception keeps its own.
   Perception(const ScannerConfig& scanner, const WorkspaceConfig& workspace,
              const Aabb& object_bbox, const RobotConfig* robot, Parallelism parallelism,
              std::optional<PoseSigma> pose_sigma = std::nullopt, bool refine_poses = false,
-             BufferStore* buffers = nullptr);
+             bool boundary_targets = true, BufferStore* buffers = nullptr);
 
   /// The perception stages, in program order (the file comment); they read "scan".
   std::vector<Stage*> stages();

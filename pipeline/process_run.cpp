@@ -27,13 +27,15 @@ RunReport run_process(const ProcessOptions& options) {
     throw InputError(options.out_dir.string(), "--out", "cannot create the output folder");
 
   Perception perception(dataset.scanner, dataset.workspace, dataset.object_bbox, nullptr,
-                        Parallelism{options.threads}, dataset.pose_sigma, options.refine_poses);
+                        Parallelism{options.threads}, dataset.pose_sigma, options.refine_poses,
+                        options.targets != "paper");
   TraceRecorder trace;
   Progress progress("process", progress_mode(options.quiet, stderr));
   RunReport report;
   report.scene = options.dataset_dir.filename().string();
   if (report.scene.empty()) report.scene = options.dataset_dir.parent_path().filename().string();
   report.planner = "process";
+  report.targets_rule = options.targets;
   for (const Scan& scan : scans) {
     const PerceptionStep step = perception.add(scan);
     ScanRecord record;

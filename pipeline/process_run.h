@@ -16,6 +16,8 @@ struct ProcessOptions {
   /// Re-estimate every scan's pose with all the others (Perception's refine_poses): a dataset
   /// recorded by `scan --refine-poses` gives the same model only with it.
   bool refine_poses = false;
+  /// "boundary" or "paper", as scan's --targets: the targets reported after each scan.
+  std::string targets = "boundary";
 };
 
 /// Reads and checks the whole dataset first (every PNG), so bad input writes nothing; then runs

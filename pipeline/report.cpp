@@ -71,6 +71,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
                    {"model_pose", pose_json(s.model_X_WS)},
                    {"path_length_rad", s.path_length_rad},
                    {"targets", s.targets},
+                   {"boundary_targets", s.boundary_targets},
                    {"model_points", s.model_points},
                    {"stage_ms", s.stage_ms}};
     if (s.motion_s) record["motion_s"] = *s.motion_s;
@@ -173,6 +174,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
               {"faults", faults}};
   if (report.resumed_scans) out["resumed_scans"] = *report.resumed_scans;
   if (report.baseline) out["baseline"] = true;
+  out["targets_rule"] = report.targets_rule;
   if (report.min_view_fraction) out["min_view_fraction"] = *report.min_view_fraction;
   if (report.second_tier_fraction) out["second_tier_fraction"] = *report.second_tier_fraction;
   return out;

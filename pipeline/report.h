@@ -37,6 +37,7 @@ struct ScanRecord {
   /// joint_trajectory.h, the scanner's scan_time_s). Unknown for a dataset that does not say.
   std::optional<double> motion_s, scan_s;
   int targets = 0;                     ///< target patches after this scan
+  int boundary_targets = 0;            ///< of those, on the model's open boundary
   int model_points = 0;                ///< object model size after this scan
   std::optional<double> coverage;      ///< where the scene has ground truth
   std::string registration;            ///< RegisterStatus of the scan ("" where not registered)
@@ -109,6 +110,9 @@ struct RunReport {
   std::optional<double> min_view_fraction, second_tier_fraction;
   /// `scan --baseline` (pipeline/scan_run.h): report.json's "baseline": true; absent otherwise.
   bool baseline = false;
+  /// Which targets the run planned for: "boundary" (Algorithm 1's and the model's open
+  /// boundary's) or "paper" (Algorithm 1's alone); report.json's "targets_rule".
+  std::string targets_rule = "boundary";
   Termination termination = Termination::kNoProgress;
   std::string termination_detail;   ///< a sentence saying why the run ended
   std::vector<ScanRecord> scans;

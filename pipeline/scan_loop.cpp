@@ -22,7 +22,7 @@ bool ran_stage(const RunResult& run, const std::string& name) {
 ScanLoop::ScanLoop(const Scene& scene, Executor& executor, DatasetWriter& dataset,
                    const ScanLoopConfig& config, Parallelism parallelism)
     : perception_(scene.scanner, scene.workspace, scene.object_bbox, &scene.robot, parallelism,
-                  config.pose_sigma, config.refine_poses, &buffers_),
+                  config.pose_sigma, config.refine_poses, config.boundary_targets, &buffers_),
       planning_(scene, config.planning, parallelism),
       move_(executor, scene.robot.scaled_rate_limits()),
       scan_(executor, config.first_index, config.tolerance_rad, dataset.dataset().range_scale_m),

@@ -53,6 +53,7 @@ struct ScanLoopConfig {
   /// Perception's (pipeline/perception.h).
   std::optional<PoseSigma> pose_sigma;
   bool refine_poses = false;
+  bool boundary_targets = true;
   /// One stage at a time (a scheduler of one worker), each stage's kernels still on all the
   /// threads: to measure what running independent stages side by side saves. Same buffers.
   bool serial_stages = false;

@@ -304,17 +304,22 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
     throw InputError("--exploration", "--exploration",
                      "expected \"aimed\" or \"paper\", got \"" + options.exploration + "\"");
   }
+  if (options.targets != "boundary" && options.targets != "paper")
+    throw InputError("--targets", "--targets",
+                     "expected \"boundary\" or \"paper\", got \"" + options.targets + "\"");
   loop_ = std::make_unique<ScanLoop>(
       scene, executor_, *dataset_,
       ScanLoopConfig{.planning = planning_config_, .first_index = recorded_scans_,
                      .tolerance_rad = tolerance_rad_, .pose_sigma = pose_sigma_,
                      .refine_poses = options.refine_poses,
+                     .boundary_targets = options.targets == "boundary",
                      .serial_stages = options.serial_stages},
       Parallelism{options.threads});
 
   report_.scene = scene.name;
   report_.planner = options.planner;
   report_.baseline = options.baseline;
+  report_.targets_rule = options.targets;
   report_.seed = options.seed;
   if (options.planner == "torabi") {
     report_.min_view_fraction = options.min_view_fraction;
@@ -553,6 +558,7 @@ ScanOptions effective_options(const ScanOptions& options) {
     out.view_order = "paper";
     out.simplify_paths = false;
     out.modeling_stop_scans = 0;
+    out.targets = "paper";
   }
   if (!out.modeling_stop_scans) out.modeling_stop_scans = out.planner == "torabi" ? 4 : 0;
   return out;

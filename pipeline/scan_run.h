@@ -63,9 +63,13 @@ struct ScanOptions {
   /// exploration stops paying; stages/explore.h, stages/roadmap_stage.h) or "paper" (the
   /// paper's MER over the roadmap's nodes alone, Algorithm 3).
   std::string exploration = "aimed";
+  /// --targets: "boundary" (Algorithm 1's targets and those on the model's open boundary,
+  /// stages/targets.h step 6) or "paper" (Algorithm 1's alone). The dataset does not record
+  /// it: --resume continues with the value given.
+  std::string targets = "boundary";
   /// --baseline: the paper-faithful loop, what issue 19's robot times are measured against:
-  /// the options above as the paper has them (exploration and view_order "paper", paths not
-  /// simplified, modeling_stop_scans 0), whatever they were given as. report.json says so
+  /// the options above as the paper has them (exploration, view_order and targets "paper",
+  /// paths not simplified, modeling_stop_scans 0), whatever they were given as. report.json says so
   /// ("baseline": true). It takes the scans main took before them (at 12baea5).
   bool baseline = false;
 };

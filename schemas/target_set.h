@@ -13,7 +13,8 @@
 
 namespace insitu {
 
-/// Which end of an occlusion line a target was sampled at (paper, Fig. 2).
+/// Where a target comes from: either end of an occlusion line (paper, Fig. 2), or the open
+/// boundary of the integrated model (stages/targets.h, step 6).
 enum class TargetKind : std::uint8_t {
   /// Beside p_near, the seen point in front of the range discontinuity (or beside a hit whose
   /// neighbour had no return, lay beyond range or outside the image). Its patch is estimated
@@ -22,16 +23,20 @@ enum class TargetKind : std::uint8_t {
   /// Beside p_far, the seen point behind the discontinuity: its patch continues the far surface
   /// into the shadow of the near one.
   kFar = 1,
+  /// Beyond a point where the model's seen surface ends without a range jump of the scan that
+  /// made it (it continues past the breakdown angle, or into space no scan covered): on the
+  /// continuation of the seen surface, with the seen surface's normal.
+  kBoundary = 2,
 };
 
 /// Target patches as a structure of arrays. Every column has size() entries; resize() resizes
 /// them all together, and references or pointers into a column go stale on resize().
 ///  - position_W: 3 x N float, metres, world frame W: the target point tp_i, on an occlusion line
-///    within d_res of the seen surface;
+///    within d_res of the seen surface (or just beyond the model's open boundary);
 ///  - normal_W: 3 x N float, unit vectors, world frame: the estimated patch normal n_i, oriented
 ///    to the side the patch can be seen from (its observation cone is the set of directions
 ///    within the breakdown angle of it);
-///  - kind: N TargetKind (near or far end of its occlusion line);
+///  - kind: N TargetKind (near or far end of its occlusion line, or the model's boundary);
 ///  - scan_index: N int32, the index (Scan::index) of the scan that created the target;
 ///  - weight: N float >= 1, how many samples (of this and later scans) were merged into it;
 ///  - pca_normal: N uint8, 1 if the normal is a PCA fit of the target's neighbourhood, 0 if the

@@ -25,6 +25,17 @@ bool TargetConfig::is_valid(std::string* error) const {
   if (!(jump_noise_sigmas > 0.0)) return fail("jump_noise_sigmas must be > 0");
   if (!(max_incidence_rad < kPi / 2)) return fail("max_incidence_rad must be < pi/2");
   if (!(seen_tolerance_m >= 0.0)) return fail("seen_tolerance_m must be >= 0");
+  if (!(boundary.radius_m > 0.0f) || !std::isfinite(boundary.radius_m))
+    return fail("boundary.radius_m must be > 0");
+  if (boundary.min_neighbours < 1) return fail("boundary.min_neighbours must be >= 1");
+  if (!(boundary.max_gap_rad > 0.0f && boundary.max_gap_rad < 2.0f * static_cast<float>(kPi)))
+    return fail("boundary.max_gap_rad must be in (0, 2 pi)");
+  if (!(boundary_sample_m > 0.0) || !std::isfinite(boundary_sample_m))
+    return fail("boundary_sample_m must be > 0");
+  if (!(boundary_spacing_m > 0.0) || !std::isfinite(boundary_spacing_m))
+    return fail("boundary_spacing_m must be > 0");
+  if (!(boundary_offset_m > seen_tolerance_m && boundary_offset_m <= d_res_m))
+    return fail("boundary_offset_m must be in (seen_tolerance_m, d_res_m]");
   return true;
 }
 
@@ -128,9 +139,38 @@ void TargetStage::index_for_merge(const TargetSet& set, std::size_t count) {
   }
 }
 
-void TargetStage::merge_into(TargetSet* out, std::size_t existing, int scan_index) {
+std::uint32_t TargetStage::merge_target(const TargetSet& out, const Eigen::Vector3f& p) const {
+  if (config_.merge_distance_m <= 0.0) return CellHash::kNone;
   const float merge2 = static_cast<float>(config_.merge_distance_m * config_.merge_distance_m);
-  const bool merging = config_.merge_distance_m > 0.0;
+  const Eigen::Vector3i cell = merge_cells_.cell_of(p.data());
+  // Per axis, the neighbour cell on the side of p's nearer face: with cells of 2 d, the ball of
+  // radius d about p lies in these 2 x 2 x 2 cells. Searched in a fixed order, the first target
+  // closer than d wins.
+  Eigen::Vector3i side;
+  for (int a = 0; a < 3; ++a) {
+    const double u = static_cast<double>(p[a]) * merge_cells_.inverse_cell_m - cell[a];
+    side[a] = u < 0.5 ? -1 : 1;
+  }
+  for (int corner = 0; corner < 8; ++corner) {
+    const int i = cell.x() + ((corner & 1) ? side.x() : 0);
+    const int j = cell.y() + ((corner & 2) ? side.y() : 0);
+    const int k = cell.z() + ((corner & 4) ? side.z() : 0);
+    for (std::uint32_t t = merge_hash_.find(CellIndex::key(i, j, k)); t != CellHash::kNone;
+         t = merge_next_[t])
+      if ((out.position_W().col(t) - p).squaredNorm() < merge2) return t;
+  }
+  return CellHash::kNone;
+}
+
+void TargetStage::index_target(std::uint32_t t, const Eigen::Vector3f& p) {
+  if (config_.merge_distance_m <= 0.0) return;
+  const std::uint64_t key = CellIndex::key(merge_cells_.cell_of(p.data()));
+  if (merge_next_.size() <= t) merge_next_.resize(t + 1, CellHash::kNone);
+  merge_next_[t] = merge_hash_.find(key);
+  merge_hash_.set(key, t);
+}
+
+void TargetStage::merge_into(TargetSet* out, std::size_t existing, int scan_index) {
   std::size_t kept = 0;
   for (std::size_t c = 0; c < candidates_.size(); ++c) kept += keep_[c] ? 1 : 0;
   out->resize(existing);
@@ -142,37 +182,13 @@ void TargetStage::merge_into(TargetSet* out, std::size_t existing, int scan_inde
     if (!keep_[c]) continue;
     const std::uint32_t s = candidates_[c];
     const Eigen::Vector3f p = sample_xyz_.col(static_cast<Eigen::Index>(s));
-    if (merging) {
-      const Eigen::Vector3i cell = merge_cells_.cell_of(p.data());
-      // Per axis, the neighbour cell on the side of p's nearer face: with cells of 2 d, the
-      // ball of radius d about p lies in these 2 x 2 x 2 cells. Searched in a fixed order, the
-      // first target closer than d wins.
-      Eigen::Vector3i side;
-      for (int a = 0; a < 3; ++a) {
-        const double u = static_cast<double>(p[a]) * merge_cells_.inverse_cell_m - cell[a];
-        side[a] = u < 0.5 ? -1 : 1;
-      }
-      std::uint32_t into = CellHash::kNone;
-      for (int corner = 0; corner < 8 && into == CellHash::kNone; ++corner) {
-        const int i = cell.x() + ((corner & 1) ? side.x() : 0);
-        const int j = cell.y() + ((corner & 2) ? side.y() : 0);
-        const int k = cell.z() + ((corner & 4) ? side.z() : 0);
-        for (std::uint32_t t = merge_hash_.find(CellIndex::key(i, j, k)); t != CellHash::kNone;
-             t = merge_next_[t])
-          if ((out->position_W().col(t) - p).squaredNorm() < merge2) {
-            into = t;
-            break;
-          }
-      }
-      if (into != CellHash::kNone) {
-        out->mutable_weight()[into] += 1.0f;
-        ++stats_.merged;
-        continue;
-      }
-      const std::uint64_t key = CellIndex::key(cell);
-      merge_next_.push_back(merge_hash_.find(key));
-      merge_hash_.set(key, static_cast<std::uint32_t>(size));
+    const std::uint32_t into = merge_target(*out, p);
+    if (into != CellHash::kNone) {
+      out->mutable_weight()[into] += 1.0f;
+      ++stats_.merged;
+      continue;
     }
+    index_target(static_cast<std::uint32_t>(size), p);
     const auto t = static_cast<Eigen::Index>(size);
     out->mutable_position_W().col(t) = p;
     out->mutable_normal_W().col(t).setZero();
@@ -295,6 +311,155 @@ void TargetStage::compute_normals(const PointSet& model, const Pose& X_WS, Targe
   }
 }
 
+void TargetStage::add_boundary_targets(const RangeImage& image, const Pose& X_WS, int scan_index,
+                                       const PointSet& model) {
+  if (!config_.boundary_targets || model.empty() || !model.has_normals()) return;
+  const BoundaryRule& rule = config_.boundary;
+  // Cells of the rule's radius: a model point within the radius of a return lies in one of the
+  // 27 cells about the return's, and its neighbours in the 125 about it.
+  const CellIndex cells(rule.radius_m);
+  scan_cells_.clear(1024);
+  scan_cell_keys_.clear();
+  const Eigen::Matrix3f R = X_WS.rotation().cast<float>();
+  const Eigen::Vector3f t = X_WS.translation().cast<float>();
+  for (int row = 0; row < image.height; ++row)
+    for (int col = 0; col < image.width; ++col) {
+      const float r = image.range_m[static_cast<std::size_t>(row) * image.width + col];
+      if (!(r > 0.0f) || !std::isfinite(r)) continue;
+      const Eigen::Vector3f p = R * (r * rays_.ray_S(row, col)) + t;
+      if (!object_bbox_.contains(p.cast<double>())) continue;
+      const std::uint64_t key = CellIndex::key(cells.cell_of(p.data()));
+      if (scan_cells_.find(key) != CellHash::kNone) continue;
+      scan_cells_.set(key, 1);
+      scan_cell_keys_.push_back(key);
+    }
+  if (scan_cell_keys_.empty()) return;
+  const auto unpack = [](std::uint64_t key, int shift) {
+    return static_cast<int>((key >> shift) & ((1u << 21) - 1)) - (1 << 20);
+  };
+  query_cells_.clear(27 * scan_cell_keys_.size());
+  tree_cells_.clear(125 * scan_cell_keys_.size());
+  for (const std::uint64_t key : scan_cell_keys_) {
+    const int i = unpack(key, 42), j = unpack(key, 21), k = unpack(key, 0);
+    for (int dz = -2; dz <= 2; ++dz)
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx) {
+          const std::uint64_t near = CellIndex::key(i + dx, j + dy, k + dz);
+          tree_cells_.set(near, 1);
+          if (std::abs(dx) <= 1 && std::abs(dy) <= 1 && std::abs(dz) <= 1)
+            query_cells_.set(near, 1);
+        }
+  }
+
+  // The tree's points and the tested ones (the first model point per sample cube).
+  const CellIndex samples(config_.boundary_sample_m);
+  sample_cells_.clear(4096);
+  std::size_t in_tree = 0;
+  boundary_xyz_.resize(3, static_cast<Eigen::Index>(model.size()));
+  boundary_query_.clear();
+  for (std::size_t j = 0; j < model.size(); ++j) {
+    const auto c = static_cast<Eigen::Index>(j);
+    const float* p = model.xyz().col(c).data();
+    const std::uint64_t key = CellIndex::key(cells.cell_of(p));
+    if (tree_cells_.find(key) == CellHash::kNone) continue;
+    boundary_xyz_.col(static_cast<Eigen::Index>(in_tree++)) = model.xyz().col(c);
+    if (query_cells_.find(key) == CellHash::kNone) continue;
+    const std::uint64_t sample = CellIndex::key(samples.cell_of(p));
+    if (sample_cells_.find(sample) != CellHash::kNone) continue;
+    sample_cells_.set(sample, 1);
+    boundary_query_.push_back(static_cast<std::uint32_t>(j));
+  }
+  const std::size_t m = boundary_query_.size();
+  stats_.boundary_tested = m;
+  if (m == 0) return;
+  boundary_tree_.build(in_tree, boundary_xyz_.data());
+  proposal_xyz_.resize(3, static_cast<Eigen::Index>(m));
+  boundary_normals_.resize(3, static_cast<Eigen::Index>(m));
+  for (std::size_t q = 0; q < m; ++q) {
+    proposal_xyz_.col(static_cast<Eigen::Index>(q)) = model.xyz().col(boundary_query_[q]);
+    boundary_normals_.col(static_cast<Eigen::Index>(q)) = model.normals().col(boundary_query_[q]);
+  }
+  boundary_gap_.resize(m);
+  boundary_outward_.resize(3, static_cast<Eigen::Index>(m));
+  surface_boundary(boundary_tree_, m, proposal_xyz_.data(), boundary_normals_.data(), rule,
+                   parallelism_, boundary_gap_.data(), boundary_outward_.data());
+
+  // Per spacing cube, the boundary point with the widest sector (ties: the first tested).
+  const CellIndex spacing(config_.boundary_spacing_m);
+  spacing_cells_.clear(1024);
+  boundary_best_.clear();
+  for (std::size_t q = 0; q < m; ++q) {
+    if (!(boundary_gap_[q] > rule.max_gap_rad)) continue;
+    ++stats_.boundary_points;
+    const std::uint64_t key =
+        CellIndex::key(spacing.cell_of(proposal_xyz_.col(static_cast<Eigen::Index>(q)).data()));
+    const std::uint32_t slot = spacing_cells_.find(key);
+    if (slot == CellHash::kNone) {
+      spacing_cells_.set(key, static_cast<std::uint32_t>(boundary_best_.size()));
+      boundary_best_.push_back(static_cast<std::uint32_t>(q));
+    } else if (boundary_gap_[q] > boundary_gap_[boundary_best_[slot]]) {
+      boundary_best_[slot] = static_cast<std::uint32_t>(q);
+    }
+  }
+  // The proposals, in the order of their cubes' first boundary point.
+  const auto offset = static_cast<float>(config_.boundary_offset_m);
+  std::size_t proposals = 0;
+  query_xyz_.resize(3, static_cast<Eigen::Index>(boundary_best_.size()));
+  for (const std::uint32_t q : boundary_best_) {
+    const auto c = static_cast<Eigen::Index>(q);
+    const Eigen::Vector3f p = proposal_xyz_.col(c) + offset * boundary_outward_.col(c);
+    if (!object_bbox_.contains(p.cast<double>())) continue;
+    boundary_best_[proposals] = q;
+    query_xyz_.col(static_cast<Eigen::Index>(proposals)) = p;
+    ++proposals;
+  }
+  boundary_best_.resize(proposals);
+  stats_.boundary_samples = proposals;
+  if (proposals == 0) return;
+
+  // Drop those a scan observed, this one included.
+  const auto tolerance = static_cast<float>(config_.seen_tolerance_m);
+  const auto max_range = static_cast<float>(scanner_.max_range_m);
+  keep_.assign(proposals, 1);
+  observed_.resize(proposals);
+  const auto drop_observed = [&](const RangeImage& view_image, const Pose& view_X_WS) {
+    observed_by_scan(proposals, query_xyz_.data(), view_image, rays_, view_X_WS, rule_, tolerance,
+                     max_range, parallelism_, observed_.data());
+    for (std::size_t c = 0; c < proposals; ++c)
+      if (observed_[c] && keep_[c]) {
+        keep_[c] = 0;
+        ++stats_.boundary_seen;
+      }
+  };
+  drop_observed(image, X_WS);
+  for (const View& view : views_) drop_observed(view.image, view.X_WS);
+
+  // Merge (step 4's rule) into the targets: resized to the upper bound, then trimmed.
+  std::size_t size = targets_.size();
+  targets_.resize(size + static_cast<std::size_t>(std::count(keep_.begin(), keep_.end(), 1)));
+  for (std::size_t c = 0; c < proposals; ++c) {
+    if (!keep_[c]) continue;
+    const Eigen::Vector3f p = query_xyz_.col(static_cast<Eigen::Index>(c));
+    const std::uint32_t into = merge_target(targets_, p);
+    if (into != CellHash::kNone) {
+      targets_.mutable_weight()[into] += 1.0f;
+      continue;
+    }
+    index_target(static_cast<std::uint32_t>(size), p);
+    const auto col = static_cast<Eigen::Index>(size);
+    targets_.mutable_position_W().col(col) = p;
+    targets_.mutable_normal_W().col(col) = boundary_normals_.col(boundary_best_[c]);
+    targets_.mutable_kind()[size] = TargetKind::kBoundary;
+    targets_.mutable_scan_index()[size] = scan_index;
+    targets_.mutable_weight()[size] = 1.0f;
+    targets_.mutable_pca_normal()[size] = 1;
+    targets_.mutable_attempts()[size] = 0;
+    ++size;
+    ++stats_.boundary_added;
+  }
+  targets_.resize(size);
+}
+
 void TargetStage::extract(const RangeImage& image, const Pose& X_WS, int scan_index,
                           const PointSet& model, TargetSet* out) {
   check_image(image);
@@ -354,6 +519,8 @@ void TargetStage::update(const RangeImage& image, const Pose& X_WS, int scan_ind
   index_for_merge(targets_, existing);
   merge_into(&targets_, existing, scan_index);
   compute_normals(model, X_WS, &targets_, existing);
+  // 6. Boundary targets.
+  add_boundary_targets(image, X_WS, scan_index, model);
 
   views_.push_back({image, X_WS});
   stats_.total = targets_.size();

@@ -16,6 +16,7 @@
 #include "kernels/parallel.h"
 #include "kernels/range_discontinuity.h"
 #include "kernels/scan_visibility.h"
+#include "kernels/surface_boundary.h"
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
 #include "schemas/range_image.h"
@@ -65,6 +66,25 @@ struct TargetConfig {
   double seen_tolerance_m = 0.004;
   NearNormalSource near_normals = NearNormalSource::kOcclusionSurface;
 
+  /// Targets on the model's open boundary (step 6 of TargetStage). false: Algorithm 1 alone,
+  /// the paper's targets (`--targets paper`).
+  bool boundary_targets = true;
+  /// Which model points are boundary points (kernels/surface_boundary.h). Its radius, 1.5 cm,
+  /// holds ~150 model points at the model's 2 mm spacing; every point within 1.06 cm of a
+  /// straight edge then has an empty sector wider than pi / 2.
+  BoundaryRule boundary{};
+  /// The model points tested: the first (in model order) in each cube of this edge, metres,
+  /// > 0. Below radius * cos(max_gap / 2) - spacing, so that the band of boundary points along
+  /// an edge always holds tested ones.
+  double boundary_sample_m = 0.004;
+  /// At most one boundary target per cube of this edge (from the tested boundary point with the
+  /// widest empty sector in it, the nearest to the edge), metres, > 0. Half of d_res_m: the
+  /// spacing of Algorithm 1's targets across its lines' ends.
+  double boundary_spacing_m = 0.01;
+  /// A boundary target lies this far beyond its boundary point along the outward tangent,
+  /// metres, in (seen_tolerance_m, d_res_m]: past the seen surface's noise, within d_res of it.
+  double boundary_offset_m = 0.01;
+
   /// True if every field is in range; otherwise false with a message naming the field.
   bool is_valid(std::string* error) const;
 };
@@ -88,6 +108,11 @@ struct TargetStats {
   std::size_t merged = 0;          ///< of the rest, merged into a target within merge_distance_m
   std::size_t added = 0;           ///< new targets
   std::size_t retired = 0;         ///< earlier targets this scan observed: removed
+  std::size_t boundary_tested = 0;   ///< step 6: model points tested near this scan's returns
+  std::size_t boundary_points = 0;   ///< of those, boundary points
+  std::size_t boundary_samples = 0;  ///< boundary targets proposed (one per cube, in the box)
+  std::size_t boundary_seen = 0;     ///< of those, observed by a scan: dropped
+  std::size_t boundary_added = 0;    ///< of the rest, new targets (others were merged)
   std::size_t total = 0;           ///< targets afterwards
 };
 
@@ -138,6 +163,28 @@ struct TargetStats {
 ///     With fewer than min_neighbours neighbours the normal comes from the line alone: side_W
 ///     (near) or the direction back to the scanner (far), pca_normal 0.
 /// Only the new targets get normals; kept targets keep theirs.
+///  6. Boundary targets (config.boundary_targets; issue 20): where the integrated model's
+///     surface ends without a range jump, Algorithm 1 has nothing to say. The paper's
+///     termination theory (its Appendix) is about all the boundary curves of the scanned
+///     surface, of which Algorithm 1 finds those at range jumps and image borders; the rest
+///     are where the surface continues past the breakdown angle or into space no scan
+///     covered, and where a target of Algorithm 1 was retired because it lay off the hidden
+///     surface (an occlusion line's samples are in front of it) while the surface behind it
+///     stays unseen: the chair's seat seen from the side. So:
+///     - the model points near this scan's returns inside object_bbox (within the rule's
+///       radius of them: only there can a point's neighbourhood have changed) are tested, one
+///       per boundary_sample_m cube, with the model's normals, by the angle criterion
+///       (kernels/surface_boundary.h);
+///     - per boundary_spacing_m cube, the boundary point with the widest empty sector proposes
+///       a target boundary_offset_m beyond it along the sector's bisector, on the continuation
+///       of the seen surface, with the seen surface's normal (the model's, oriented to the
+///       scanners that saw it, pca_normal 1), if that lies inside object_bbox;
+///     - a proposal any scan observed, this one included, is dropped (as in step 3; unlike an
+///       occlusion line's samples, it does not lie on this scan's occlusion surface): beyond a
+///       true edge seen against what is behind it, the proposal lies in free space the scans
+///       saw; where the surface goes on unseen, no scan observed it;
+///     - the rest merge into the targets (step 4's rule) as kind kBoundary.
+///     They are retired (step 1) and counted for termination like the others.
 ///
 /// Why the workspace map is not read: the paper checks a target's voxel to tell whether it was
 /// scanned before, but a target lies within d_res (2 cm) of the seen surface, on the boundary of
@@ -201,6 +248,14 @@ class TargetStage : public Stage {
   // Step 5 for targets [first, out->size()) of *out (all made from lines_ of this scan).
   void compute_normals(const PointSet& model, const Pose& X_WS, TargetSet* out, std::size_t first);
   void index_for_merge(const TargetSet& set, std::size_t count);
+  // Step 4's rule for one point: the first target of *out closer than merge_distance_m to p
+  // (CellHash::kNone if none, or if merging is off).
+  std::uint32_t merge_target(const TargetSet& out, const Eigen::Vector3f& p) const;
+  // Indexes target t (at p) for merge_target().
+  void index_target(std::uint32_t t, const Eigen::Vector3f& p);
+  // Step 6: proposes, tests and merges the boundary targets of this scan into targets_.
+  void add_boundary_targets(const RangeImage& image, const Pose& X_WS, int scan_index,
+                            const PointSet& model);
 
   ScannerConfig scanner_;
   Aabb object_bbox_;
@@ -238,6 +293,13 @@ class TargetStage : public Stage {
   CellIndex merge_cells_;
   CellHash merge_hash_;                  // cell -> first target in it
   std::vector<std::uint32_t> merge_next_;  // next target in the same cell
+  // Step 6's scratch.
+  CellHash scan_cells_, query_cells_, tree_cells_, sample_cells_, spacing_cells_;
+  std::vector<std::uint64_t> scan_cell_keys_;
+  std::vector<std::uint32_t> boundary_query_, boundary_best_;
+  Eigen::Matrix3Xf boundary_xyz_, boundary_normals_, boundary_outward_, proposal_xyz_;
+  std::vector<float> boundary_gap_;
+  KdTree boundary_tree_;
 };
 
 }  // namespace insitu

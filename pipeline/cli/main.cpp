@@ -116,12 +116,18 @@ int main(int argc, char** argv) {
   scan_cmd->add_flag("--no-path-simplify{false}", scan.simplify_paths,
                      "Execute the roadmap's paths as they are (the paper's), without shortening "
                      "them within the known-free space first");
+  scan_cmd->add_option("--targets", scan.targets,
+                       "What the views are planned for: boundary (the paper's targets at range "
+                       "jumps and image borders, and targets where the model's surface ends "
+                       "without one) or paper (the paper's alone)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"boundary", "paper"}));
   CLI::Option* baseline = scan_cmd->add_flag(
       "--baseline", scan.baseline,
       "The paper-faithful loop that robot times are measured against: --exploration paper "
-      "--view-order paper --no-path-simplify --modeling-stop-scans 0");
-  for (const char* name :
-       {"--exploration", "--view-order", "--no-path-simplify", "--modeling-stop-scans"})
+      "--view-order paper --no-path-simplify --modeling-stop-scans 0 --targets paper");
+  for (const char* name : {"--exploration", "--view-order", "--no-path-simplify",
+                           "--modeling-stop-scans", "--targets"})
     baseline->excludes(scan_cmd->get_option(name));
   scan_cmd->add_flag("--resume", scan.resume,
                      "Continue the run recorded in OUT/dataset (a killed run): re-process its "
@@ -177,6 +183,10 @@ int main(int argc, char** argv) {
   process_cmd->add_flag("--refine-poses", process.refine_poses,
                         "Re-estimate the scans' poses together after each scan, as scan "
                         "--refine-poses does");
+  process_cmd->add_option("--targets", process.targets,
+                          "The targets reported after each scan, as scan --targets")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"boundary", "paper"}));
 
   std::filesystem::path evaluate_scene, evaluate_model;
   double tolerance_m = 0.005;

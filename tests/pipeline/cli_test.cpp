@@ -260,7 +260,9 @@ TEST_F(CliTest, MissingSceneFileAndBadOptionsExitTwo) {
            {"--baseline --exploration aimed", "--exploration"},
            {"--baseline --view-order travel", "--view-order"},
            {"--baseline --no-path-simplify", "--no-path-simplify"},
-           {"--baseline --modeling-stop-scans 2", "--modeling-stop-scans"}}) {
+           {"--baseline --modeling-stop-scans 2", "--modeling-stop-scans"},
+           {"--targets all", "--targets"},
+           {"--baseline --targets boundary", "--targets"}}) {
     const Outcome r = run("scan " + scene + " --out " + (dir_ / "stop").string() + " " + bad);
     EXPECT_EQ(r.status, 2) << bad;
     EXPECT_NE(r.output.find(option), std::string::npos) << bad << ": " << r.output;

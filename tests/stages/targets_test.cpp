@@ -402,8 +402,20 @@ TEST(TargetStage, RunReadsTheRegisteredScanAndTheModelAndWritesTheTargets) {
   ASSERT_GT(targets.size(), 100u);
   EXPECT_EQ(targets.scan_index()[0], 4);
   const std::vector<bf::Silhouette> silhouettes = bf::silhouettes(box, X_true.translation());
-  for (std::size_t i = 0; i < targets.size(); ++i)
-    ASSERT_LT(nearest_silhouette(silhouettes, position(targets, i), 0.03).plane_distance_m, kOnSurfaceM);
+  // Algorithm 1's targets on the occlusion surfaces; the few boundary targets (step 6) beside
+  // a silhouette edge, beyond it, where the scan could not tell what lies.
+  std::size_t boundary = 0;
+  for (std::size_t i = 0; i < targets.size(); ++i) {
+    const Match m = nearest_silhouette(silhouettes, position(targets, i), 0.03);
+    if (targets.kind()[i] != TargetKind::kBoundary) {
+      ASSERT_LT(m.plane_distance_m, kOnSurfaceM);
+      continue;
+    }
+    ++boundary;
+    ASSERT_NE(m.silhouette, nullptr);
+    ASSERT_LT(m.edge_distance_m, stage.config().boundary_offset_m + kOnSurfaceM);
+  }
+  EXPECT_LT(boundary, targets.size() / 20);
   stage.reset();
   EXPECT_TRUE(stage.targets().empty());
   EXPECT_THROW(stage.update(RangeImage(3, 3), X_true, 0, model), std::invalid_argument);
