@@ -95,6 +95,10 @@ std::vector<Stage*> Planning::stages() {
           &second_path_search_,    &next_view_,          &simplify_};
 }
 
+std::vector<Stage*> Planning::view_search_stages() {
+  return {&nbv_, &roadmap_.prm_stage(), &view_configs_, &roadmap_.goals_stage(), &path_search_};
+}
+
 std::vector<std::string> Planning::carried_buffers() {
   return buffer_names(buffer::kIteration, buffer::kRobotState, buffer::kActiveTargets,
                       buffer::kVisitedViews, buffer::kMap, buffer::kTargets);

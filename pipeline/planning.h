@@ -90,6 +90,10 @@ class Planning {
   std::vector<Stage*> stages();
   /// What the planning stages read from before the iteration (graph inputs).
   static std::vector<std::string> carried_buffers();
+  /// The stages that say whether and how the active targets can be viewed, without
+  /// exploration or a second tier: the NBV (ungated), the roadmap update, view configurations,
+  /// the roadmap's goals and the path search (ScanLoop::views_of()).
+  std::vector<Stage*> view_search_stages();
 
   const PlanningConfig& config() const { return config_; }
   const ViewSpace& view_space() const { return nbv_.space(); }

@@ -6,6 +6,49 @@
 #include "schemas/atomic_file.h"
 
 namespace insitu {
+namespace {
+
+nlohmann::json vec_json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+nlohmann::json open_parts_json(const OpenParts& open) {
+  nlohmann::json parts = nlohmann::json::array();
+  for (const OpenPart& p : open.parts)
+    parts.push_back({{"targets", p.members.size()},
+                     {"given_up", p.given_up},
+                     {"center", vec_json(p.center_W)},
+                     {"min", vec_json(p.min_W)},
+                     {"max", vec_json(p.max_W)},
+                     {"normal", vec_json(p.normal_W)},
+                     {"facing", p.facing},
+                     {"reason", to_string(p.reason)},
+                     {"viewpoints", p.views.viewpoints},
+                     {"best_votes", p.views.best_votes},
+                     {"configurations", p.views.configurations},
+                     {"free", p.views.free},
+                     {"unknown", p.views.unknown},
+                     {"in_collision", p.views.in_collision},
+                     {"unconnected", p.views.unconnected},
+                     {"reachable_votes", p.views.reachable_votes},
+                     {"detail", p.views.detail}});
+  nlohmann::json uncovered = nlohmann::json::array();
+  for (const UncoveredPart& u : open.uncovered) {
+    nlohmann::json entry = {{"samples", u.samples},
+                            {"share", u.share},
+                            {"center", vec_json(u.center_W)},
+                            {"facing", u.facing},
+                            {"reason", to_string(u.reason)}};
+    if (u.part >= 0) entry["part"] = u.part;
+    uncovered.push_back(std::move(entry));
+  }
+  return {{"parts", parts},
+          {"undiagnosed_parts", open.undiagnosed_parts},
+          {"scattered_targets", open.scattered_targets},
+          {"uncovered", uncovered},
+          {"compute_ms", open.compute_ms}};
+}
+
+}  // namespace
+
 
 const char* to_string(ScanKind kind) {
   switch (kind) {
@@ -175,6 +218,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   if (report.resumed_scans) out["resumed_scans"] = *report.resumed_scans;
   if (report.baseline) out["baseline"] = true;
   out["targets_rule"] = report.targets_rule;
+  if (report.open_parts) out["open_parts"] = open_parts_json(*report.open_parts);
   if (report.min_view_fraction) out["min_view_fraction"] = *report.min_view_fraction;
   if (report.second_tier_fraction) out["second_tier_fraction"] = *report.second_tier_fraction;
   return out;

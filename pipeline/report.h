@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "pipeline/open_parts.h"
 #include "schemas/pose.h"
 #include "schemas/robot_config.h"
 #include "stages/planning_buffers.h"
@@ -113,6 +114,9 @@ struct RunReport {
   /// Which targets the run planned for: "boundary" (Algorithm 1's and the model's open
   /// boundary's) or "paper" (Algorithm 1's alone); report.json's "targets_rule".
   std::string targets_rule = "boundary";
+  /// What the run left open, and why (pipeline/open_parts.h): report.json's "open_parts";
+  /// `scan` only.
+  std::optional<OpenParts> open_parts;
   Termination termination = Termination::kNoProgress;
   std::string termination_detail;   ///< a sentence saying why the run ended
   std::vector<ScanRecord> scans;

@@ -220,6 +220,52 @@ std::string scan_rows(const RunReport& report) {
   return out.str();
 }
 
+// "What is left open": the parts of report.open_parts and the uncovered surface tied to them.
+std::string open_section(const RunReport& report) {
+  if (!report.open_parts) return "";
+  const OpenParts& open = *report.open_parts;
+  std::ostringstream out;
+  out << "<h2>What is left open</h2>\n<p class=\"detail\">The targets left at the end, grouped "
+         "by side (single linkage, 4 cm), and what the planner finds for each part alone: its "
+         "viewpoints that see more than 15% of it, their arm configurations against the final "
+         "map, and the roadmap.";
+  if (open.scattered_targets > 0)
+    out << " " << open.scattered_targets << " targets lie in groups of fewer than 5.";
+  if (open.undiagnosed_parts > 0)
+    out << " " << open.undiagnosed_parts << " smaller parts not shown.";
+  out << "</p>\n";
+  if (!open.parts.empty()) {
+    out << "<table><thead><tr><th>part</th><th>targets</th><th>given up</th><th class=\"text\">"
+           "facing</th><th class=\"text\">centre (m)</th><th class=\"text\">reason</th>"
+           "<th class=\"text\">the planner's account</th></tr></thead><tbody>\n";
+    for (std::size_t k = 0; k < open.parts.size(); ++k) {
+      const OpenPart& p = open.parts[k];
+      out << "<tr><td>" << k << "</td><td>" << p.members.size() << "</td><td>" << p.given_up
+          << "</td><td class=\"text\">" << p.facing << "</td><td class=\"text\">"
+          << fixed(p.center_W.x(), 2) << ", " << fixed(p.center_W.y(), 2) << ", "
+          << fixed(p.center_W.z(), 2) << "</td><td class=\"text\">" << to_string(p.reason);
+      if (p.reason == OpenReason::kReachable)
+        out << " (a free, connected view sees " << p.views.reachable_votes << " of them)";
+      out << "</td><td class=\"text\">" << html_escape(p.views.detail) << "</td></tr>\n";
+    }
+    out << "</tbody></table>\n";
+  }
+  if (!open.uncovered.empty()) {
+    out << "<p class=\"detail\">The true surface the model misses (the simulator's ground "
+           "truth), by side, with the part near it:</p>\n<table><thead><tr><th>share</th>"
+           "<th class=\"text\">facing</th><th class=\"text\">centre (m)</th><th>part</th>"
+           "<th class=\"text\">reason</th></tr></thead><tbody>\n";
+    for (const UncoveredPart& u : open.uncovered)
+      out << "<tr><td>" << fixed(u.share, 3) << "</td><td class=\"text\">" << u.facing
+          << "</td><td class=\"text\">" << fixed(u.center_W.x(), 2) << ", "
+          << fixed(u.center_W.y(), 2) << ", " << fixed(u.center_W.z(), 2) << "</td><td>"
+          << (u.part >= 0 ? std::to_string(u.part) : std::string("")) << "</td><td class=\"text\">"
+          << to_string(u.reason) << "</td></tr>\n";
+    out << "</tbody></table>\n";
+  }
+  return out.str();
+}
+
 }  // namespace
 
 std::string report_html(const ReportHtmlInputs& in) {
@@ -271,6 +317,7 @@ std::string report_html(const ReportHtmlInputs& in) {
                         {"scan_colours", scan_colours(report.scans.size())},
                         {"model_pictures", figures(render_model_pictures(in))},
                         {"arm_section", arm_section(render_arm_pictures(in), report.scans.size())},
+                        {"open_section", open_section(report)},
                         {"scan_columns", scan_columns(report)},
                         {"scan_rows", scan_rows(report)},
                         {"three_module_js", base64(three_module_js())},

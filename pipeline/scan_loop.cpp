@@ -69,4 +69,34 @@ RunResult ScanLoop::replay(const Scan& scan, const ScanOrigin& origin) {
 
 RunResult ScanLoop::mesh() { return scheduler_.run(*mesh_, buffers_); }
 
+PartViews ScanLoop::views_of(const TargetSet& part, const RobotState& robot) {
+  if (!view_search_)
+    view_search_ = std::make_unique<StageGraph>(planning_.view_search_stages(),
+                                                inputs({Planning::carried_buffers()}));
+  const TargetSet kept = buffers_.get(buffer::kActiveTargets);
+  buffers_.get(buffer::kActiveTargets) = part;
+  buffers_.get(buffer::kIteration).initial = false;
+  buffers_.get(buffer::kRobotState) = robot;
+  scheduler_.run(*view_search_, buffers_);
+  buffers_.get(buffer::kActiveTargets) = kept;
+
+  PartViews out;
+  const ViewCandidates& views = buffers_.get(buffer::kViews);
+  out.viewpoints = views.views.size();
+  out.best_votes = views.best_votes;
+  const ViewConfigSet& configs = buffers_.get(buffer::kViewConfigs);
+  out.configurations = configs.configs.size();
+  for (const ViewConfig& c : configs.configs) {
+    out.free += c.check.status == ConfigStatus::kFree ? 1 : 0;
+    out.unknown += c.check.status == ConfigStatus::kUnknown ? 1 : 0;
+    out.in_collision += c.check.status == ConfigStatus::kCollision ? 1 : 0;
+  }
+  const Plan& plan = buffers_.get(buffer::kPlan);
+  out.unconnected = plan.unconnected_configs.size();
+  out.reachable = plan.kind == PlanKind::kModeling;
+  if (out.reachable) out.reachable_votes = plan.votes;
+  out.detail = plan.detail;
+  return out;
+}
+
 }  // namespace insitu

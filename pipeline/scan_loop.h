@@ -29,6 +29,7 @@
 
 #include "kernels/parallel.h"
 #include "pipeline/dag.h"
+#include "pipeline/open_parts.h"
 #include "pipeline/perception.h"
 #include "pipeline/planning.h"
 #include "pipeline/scheduler.h"
@@ -74,6 +75,11 @@ class ScanLoop {
   RunResult replay(const Scan& scan, const ScanOrigin& origin);
   /// Meshes the final model (the "mesh" stage).
   RunResult mesh();
+  /// Whether `part` (targets) can be viewed from where the robot stands, as the planner
+  /// would find it now: the NBV over those targets alone, their view configurations against
+  /// the map, the roadmap and the path search (Planning::view_search_stages()); nothing moves.
+  /// For the end of a run (pipeline/open_parts.h): the roadmap is updated as in an iteration.
+  PartViews views_of(const TargetSet& part, const RobotState& robot);
 
   /// The iteration's graph (the file comment).
   const StageGraph& graph() const { return *iteration_; }
@@ -102,6 +108,7 @@ class ScanLoop {
   std::unique_ptr<StageGraph> iteration_;
   std::unique_ptr<StageGraph> replay_;
   std::unique_ptr<StageGraph> mesh_;
+  std::unique_ptr<StageGraph> view_search_;  ///< made on first use
   Scheduler scheduler_;
 };
 

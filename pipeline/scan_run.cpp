@@ -211,6 +211,8 @@ class ScanRun {
   /// A fault (an empty scan, an arm that moved during the scan) ended the run at the scan just
   /// taken or replayed.
   bool stopped_by_fault();
+  // report_.open_parts: what the run left open, and why (pipeline/open_parts.h).
+  void diagnose_open_parts();
   void end(Termination termination, std::string detail) {
     report_.termination = termination;
     report_.termination_detail = std::move(detail);
@@ -527,12 +529,40 @@ void ScanRun::finish() {
   report_.safety.collisions = safety.collisions;
   report_.safety.min_clearance_m = safety.min_clearance_m;
   report_.checked_configurations = safety.checked_configurations;
+  diagnose_open_parts();
   progress_.finish();
   const RunResult meshed = loop_->mesh();
   write_run_outputs(out_dir_, loop_->perception(), meshed, started_, trace_, report_,
                     {.object_bbox = scene_.object_bbox, .robot = &scene_.robot,
                      .scanner = &scene_.scanner, .world = truth_.world(),
                      .parallelism = Parallelism{options_.threads}});
+}
+
+void ScanRun::diagnose_open_parts() {
+  const auto started = Clock::now();
+  const Perception& perception = loop_->perception();
+  const TargetSet& targets = perception.targets();
+  const OpenPartConfig config;
+  OpenParts open = group_targets(targets, planning_config_.max_attempts, config);
+  // Where the robot stands: the last scan's reported joints (robot_ holds the node).
+  RobotState robot = robot_;
+  if (!report_.scans.empty()) robot.q_rad = report_.scans.back().joint_rad;
+  for (OpenPart& part : open.parts) {
+    std::vector<std::uint8_t> keep(targets.size(), 0);
+    for (const std::uint32_t t : part.members) keep[t] = 1;
+    TargetSet subset = targets;
+    subset.keep_if(keep);
+    part.views = loop_->views_of(subset, robot);
+    part.reason = open_reason(part.views, part.members.size(), part.given_up);
+  }
+  if (ModelEvaluator* evaluator = truth_.evaluator()) {
+    const Evaluation e = evaluator->evaluate(perception.model());
+    Eigen::Matrix3Xd p_W, normal_W;
+    evaluator->uncovered(&p_W, &normal_W);
+    tie_uncovered(p_W, normal_W, e.observable_samples, targets, config, &open);
+  }
+  open.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - started).count();
+  report_.open_parts = std::move(open);
 }
 
 bool ScanRun::finish_after(const StageError& error) {

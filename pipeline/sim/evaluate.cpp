@@ -78,6 +78,20 @@ ModelEvaluator::ModelEvaluator(const Scene& scene, const World& world, const Eva
     if (samples_.observable[i]) observable_index_.push_back(static_cast<std::uint32_t>(i));
 }
 
+void ModelEvaluator::uncovered(Eigen::Matrix3Xd* p_W, Eigen::Matrix3Xd* normal_W) const {
+  std::size_t m = 0;
+  for (const std::uint8_t c : covered_flag_) m += c ? 0 : 1;
+  p_W->resize(3, static_cast<Eigen::Index>(m));
+  normal_W->resize(3, static_cast<Eigen::Index>(m));
+  std::size_t j = 0;
+  for (std::size_t k = 0; k < covered_flag_.size(); ++k) {
+    if (covered_flag_[k]) continue;
+    p_W->col(static_cast<Eigen::Index>(j)) = samples_.p_W.col(observable_index_[k]);
+    normal_W->col(static_cast<Eigen::Index>(j)) = samples_.normal_W.col(observable_index_[k]);
+    ++j;
+  }
+}
+
 Evaluation ModelEvaluator::evaluate(const PointSet& model_W) {
   Evaluation e;
   e.tolerance_m = config_.tolerance_m;

@@ -79,6 +79,9 @@ class ModelEvaluator {
   Evaluation evaluate(const PointSet& model_W);
 
   const SurfaceSamples& samples() const { return samples_; }
+  /// The observable samples the last evaluate() found uncovered: their points and true normals
+  /// (3 x m each), in sample order.
+  void uncovered(Eigen::Matrix3Xd* p_W, Eigen::Matrix3Xd* normal_W) const;
   const EvaluateConfig& config() const { return config_; }
 
  private:

@@ -69,8 +69,9 @@ TEST(SurfaceBoundary, TheRimOfADiscAndTheEdgeOfItsHole) {
   // In the continuum, a point at distance d inside a straight edge has an empty sector of
   // 2 acos(d / radius): boundary iff d < radius cos(max_gap / 2) (1.06 cm). Sampled, a neighbour
   // between a point and the edge can split that sector, so the test asks what the targets need:
-  // no interior point is a boundary point; most within 3 mm of an edge are, along all of it; and their outward directions point across it. (Rim and hole are curved, radius 10 and
-  // 4 cm against the 1.5 cm neighbourhood; the 2 mm grid is jittered: 2 mm of slack.)
+  // no interior point is a boundary point; most within 3 mm of an edge are, along all of it;
+  // and their outward directions point across it. (Rim and hole are curved, radius 10 and 4 cm
+  // against the 1.5 cm neighbourhood; the 2 mm grid is jittered: 2 mm of slack.)
   const Eigen::Vector3d c(0.6, -0.2, 0.4);
   const Eigen::Vector3d normal = Eigen::Vector3d(0.2, -0.4, 0.9).normalized();
   const Eigen::Vector3d e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);

@@ -59,7 +59,8 @@ TEST(SurfaceBoundaryPeer, AgreesWithPclBoundaryEstimation) {
   pcl::BoundaryEstimation<pcl::PointXYZ, pcl::Normal, pcl::Boundary> peer;
   peer.setInputCloud(cloud);
   peer.setInputNormals(normals);
-  peer.setSearchMethod(pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
+  peer.setSearchMethod(pcl::search::KdTree<pcl::PointXYZ>::Ptr(
+      new pcl::search::KdTree<pcl::PointXYZ>));
   peer.setRadiusSearch(rule.radius_m);
   peer.setAngleThreshold(rule.max_gap_rad);
   pcl::PointCloud<pcl::Boundary> flags;
