@@ -96,7 +96,8 @@ std::vector<Stage*> Planning::stages() {
 }
 
 std::vector<Stage*> Planning::view_search_stages() {
-  return {&nbv_, &roadmap_.prm_stage(), &view_configs_, &roadmap_.goals_stage(), &path_search_};
+  return {&nbv_, &roadmap_.prm_stage(), &fallback_view_configs_, &roadmap_.goals_stage(),
+          &path_search_};
 }
 
 std::vector<std::string> Planning::carried_buffers() {

@@ -91,8 +91,10 @@ class Planning {
   /// What the planning stages read from before the iteration (graph inputs).
   static std::vector<std::string> carried_buffers();
   /// The stages that say whether and how the active targets can be viewed, without
-  /// exploration or a second tier: the NBV (ungated), the roadmap update, view configurations,
-  /// the roadmap's goals and the path search (ScanLoop::views_of()).
+  /// exploration or a second tier: the NBV (ungated), the roadmap update, view configurations
+  /// (with the second tier's cap, fallback_max_configs: a part's best viewpoints may all be in
+  /// collision, and the first tier's cap would stop before the free ones), the roadmap's goals
+  /// and the path search (ScanLoop::views_of()).
   std::vector<Stage*> view_search_stages();
 
   const PlanningConfig& config() const { return config_; }
