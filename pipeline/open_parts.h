@@ -38,6 +38,7 @@
 
 #include <Eigen/Core>
 
+#include "kernels/link_groups.h"
 #include "schemas/target_set.h"
 #include "stages/planning_buffers.h"
 
@@ -107,18 +108,6 @@ struct OpenParts {
   std::vector<UncoveredPart> uncovered;
   double compute_ms = 0.0;            ///< the diagnosis's wall time
 };
-
-/// Single-linkage groups of n points (xyz: 3 x n, metres): two points closer than link_m
-/// (strictly) with the same label (labels: n entries; empty: all alike) share a group. Each
-/// group lists its point indices ascending; groups are ordered by size, larger first, ties by
-/// their smallest index. Deterministic.
-std::vector<std::vector<std::uint32_t>> link_groups(const Eigen::Matrix3Xd& xyz, double link_m,
-                                                    const std::vector<std::uint8_t>& labels = {});
-
-/// The facing of a normal: the index (0..5 for +x, -x, +y, -y, +z, -z) of the axis direction
-/// it is closest to, and its name.
-std::uint8_t facing_index(const Eigen::Vector3d& normal);
-const char* facing_name(std::uint8_t facing);
 
 /// Groups the targets into parts (link_groups), keeps those of at least config.min_targets,
 /// largest first, and fills each part's statistics; the reasons are left to the caller

@@ -69,6 +69,8 @@ Planning::Planning(const Scene& scene, PlanningConfig config, Parallelism parall
                       buffer_names(buffer::kSecondTier), second_tier_active),
       second_path_search_(stage_name::kSecondTierPathSearch, path_search_,
                           buffer_names(buffer::kSecondTier), second_tier_active),
+      part_tier_(nbv_, fallback_view_configs_, roadmap_.goals_stage(), path_search_,
+                 config.part_tier),
       simplify_(scene.robot, PathSimplifyConfig{.enabled = config.simplify.enabled,
                                                 .seed = config.seed}) {}
 
@@ -83,6 +85,7 @@ void Planning::emplace_buffers(BufferStore& buffers) const {
   buffers.emplace(buffer::kPlan);
   buffers.emplace(buffer::kExploration);
   buffers.emplace(buffer::kSecondTier);
+  buffers.emplace(buffer::kPartTier);
   buffers.emplace(buffer::kPath);
   buffers.emplace(buffer::kScanOrigin);
   buffers.emplace(buffer::kNextView);
@@ -92,7 +95,8 @@ std::vector<Stage*> Planning::stages() {
   return {&planned_nbv_,          &planned_roadmap_,    &view_configs_,
           &roadmap_.goals_stage(), &path_search_,        &explore_,
           &second_tier_,           &second_view_configs_, &second_roadmap_,
-          &second_path_search_,    &next_view_,          &simplify_};
+          &second_path_search_,    &part_tier_,          &next_view_,
+          &simplify_};
 }
 
 std::vector<Stage*> Planning::view_search_stages() {

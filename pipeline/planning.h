@@ -28,6 +28,7 @@
 #include "stages/explore.h"
 #include "stages/nbv.h"
 #include "stages/next_view.h"
+#include "stages/part_tier.h"
 #include "stages/path_search.h"
 #include "stages/planning_buffers.h"
 #include "stages/roadmap_stage.h"
@@ -67,6 +68,8 @@ struct PlanningConfig {
   /// inside the object with every configuration in collision.
   std::size_t fallback_max_candidates = 262144;
   std::size_t fallback_max_configs = 262144;
+  /// The view rule's part tier (stages/part_tier.h), after the second tier; --no-part-tier.
+  PartTierConfig part_tier;
   /// Shortening the chosen path before it is executed (stages/path_simplify.h); its seed is
   /// `seed`.
   PathSimplifyConfig simplify;
@@ -115,6 +118,7 @@ class Planning {
   GatedStage second_view_configs_;
   GatedStage second_roadmap_;  ///< roadmap_ once more, with the second tier's configurations
   GatedStage second_path_search_;
+  PartTierStage part_tier_;
   NextViewStage next_view_;
   PathSimplifyStage simplify_;
 };

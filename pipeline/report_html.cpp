@@ -28,8 +28,9 @@ constexpr std::string_view kStageColours[] = {
     "#9e9e9e", "#c7c7c7", "#dbdb8d", "#1f77b4", "#aec7e8", "#17becf", "#2ca02c", "#98df8a",
     // targets, attempts, nbv, view_configs, roadmap_update, roadmap_goals
     "#d62728", "#ff9896", "#ff7f0e", "#ffbb78", "#9467bd", "#b39ddb",
-    // path_search, explore, second_tier, its view_configs, roadmap_update, path_search
-    "#c5b0d5", "#8c564b", "#ffd27f", "#ffe4b5", "#d1c4e9", "#e1d5f0",
+    // path_search, explore, second_tier, its view_configs, roadmap_update, path_search,
+    // part_tier
+    "#c5b0d5", "#8c564b", "#ffd27f", "#ffe4b5", "#d1c4e9", "#e1d5f0", "#bcbd22",
     // next_view, simplify, mesh
     "#c49c94", "#dcc6c0", "#e377c2"};
 static_assert(std::size(kStageColours) == kNumStages, "a colour for each stage of kStages");

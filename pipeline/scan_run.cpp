@@ -46,6 +46,10 @@ void check_scan_options(const ScanOptions& options, const Scene& scene) {
          options.second_tier_fraction < options.min_view_fraction)))
     throw InputError("", "--second-tier-fraction",
                      "must be 0 (off) or in (0, --min-view-fraction)");
+  if (options.part_tier && options.planner != "torabi")
+    throw InputError("", "--part-tier",
+                     "applies to --planner torabi only (the paper's planner), not '" +
+                         options.planner + "'");
   const ScanOptions defaults;
   const bool own_share = options.min_view_fraction != defaults.min_view_fraction;
   const bool own_second = options.second_tier_fraction != defaults.second_tier_fraction;
@@ -296,6 +300,7 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
   planning_config_.planner = options.planner;
   planning_config_.nbv.min_fraction = options.min_view_fraction;
   planning_config_.fallback_min_fraction = options.second_tier_fraction;
+  planning_config_.part_tier.enabled = options.part_tier && options.planner == "torabi";
   planning_config_.simplify.enabled = options.simplify_paths;
   if (!view_order_from_name(options.view_order, &planning_config_.path_search.order))
     throw InputError("--view-order", "--view-order", "expected \"travel\" or \"paper\", got \"" +
@@ -452,7 +457,7 @@ bool ScanRun::next() {
     else
       entry.view_gain = views.scores[static_cast<std::size_t>(next.plan.view)];
     entry.view_targets = static_cast<int>(targets);
-    entry.view_tier = next.second_tier ? 2 : 1;
+    entry.view_tier = next.part_tier ? 3 : next.second_tier ? 2 : 1;
   } else {
     entry.exploration_gain = next.plan.gain;
   }

@@ -67,6 +67,9 @@ struct ScanOptions {
   /// stages/targets.h step 6) or "paper" (Algorithm 1's alone). The dataset does not record
   /// it: --resume continues with the value given.
   std::string targets = "boundary";
+  /// --part-tier: the third tier of the view rule (stages/part_tier.h), for the torabi planner
+  /// (the others have none). Off by default: it costs compute (README, "The part tier").
+  bool part_tier = false;
   /// --baseline: the paper-faithful loop, what issue 19's robot times are measured against:
   /// the options above as the paper has them (exploration, view_order and targets "paper",
   /// paths not simplified, modeling_stop_scans 0), whatever they were given as. report.json says so

@@ -31,6 +31,7 @@ struct ScanOrigin;
 struct ScanPoses;
 struct ScanRegistration;
 struct SecondTier;
+struct PartTier;
 struct ViewCandidates;
 struct ViewConfigSet;
 struct VisitedViews;
@@ -53,12 +54,14 @@ inline constexpr BufferKey<ViewConfigSet> kViewConfigs{"view_configs"};
 /// second_tier_roadmap_update.
 inline constexpr BufferKey<Roadmap> kRoadmap{"roadmap"};
 /// The modeling plan: the best candidate view the robot can reach and the path to it.
-/// Written by path_search and second_tier_path_search.
+/// Written by path_search, second_tier_path_search and part_tier.
 inline constexpr BufferKey<Plan> kPlan{"plan"};
 /// The exploration plan. Written by explore.
 inline constexpr BufferKey<Plan> kExploration{"exploration"};
 /// Whether the second tier applies in this iteration. Written by second_tier.
 inline constexpr BufferKey<SecondTier> kSecondTier{"second_tier"};
+/// Whether the part tier planned the view. Written by part_tier.
+inline constexpr BufferKey<PartTier> kPartTier{"part_tier"};
 /// The iteration's choice among the plans. Written by next_view.
 inline constexpr BufferKey<NextView> kNextView{"next_view"};
 /// The path the arm is to execute (or stop). Written by next_view; simplify shortens it.

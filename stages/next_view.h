@@ -38,6 +38,8 @@ struct NextView {
   bool initial = false;
   /// The second tier ran in this iteration (so a modeling view is one of its views).
   bool second_tier = false;
+  /// The view came from the part tier (stages/part_tier.h).
+  bool part_tier = false;
   /// The explore stage's realised gain of the last exploration scan (Plan::last_realised_gain).
   std::optional<double> last_realised_gain;
 };
@@ -47,10 +49,11 @@ class NextViewStage final : public Stage {
   std::string name() const override { return stage_name::kNextView; }
   std::vector<std::string> reads() const override {
     return buffer_names(buffer::kIteration, buffer::kPlan, buffer::kExploration,
-                        buffer::kSecondTier);
+                        buffer::kSecondTier, buffer::kPartTier);
   }
   std::vector<std::string> optional_reads() const override {
-    return buffer_names(buffer::kPlan, buffer::kExploration, buffer::kSecondTier);
+    return buffer_names(buffer::kPlan, buffer::kExploration, buffer::kSecondTier,
+                        buffer::kPartTier);
   }
   std::vector<std::string> writes() const override {
     return buffer_names(buffer::kPath, buffer::kScanOrigin, buffer::kNextView);

@@ -38,6 +38,7 @@ inline constexpr char kSecondTier[] = "second_tier";      ///< the 15% rule's se
 inline constexpr char kSecondTierViewConfigs[] = "second_tier_view_configs";
 inline constexpr char kSecondTierRoadmapUpdate[] = "second_tier_roadmap_update";
 inline constexpr char kSecondTierPathSearch[] = "second_tier_path_search";
+inline constexpr char kPartTier[] = "part_tier";  ///< the view rule's part tier
 inline constexpr char kNextView[] = "next_view";          ///< the join of the planners' branches
 inline constexpr char kSimplify[] = "simplify";           ///< shortening the chosen path
 inline constexpr char kAttempts[] = "attempts";           ///< the targets' attempts after a view
@@ -74,6 +75,7 @@ inline constexpr StageInfo kStages[] = {
     {stage_name::kSecondTierViewConfigs,   "roadmap update",    true},
     {stage_name::kSecondTierRoadmapUpdate, "roadmap update",    true},
     {stage_name::kSecondTierPathSearch,    "path search",       true},
+    {stage_name::kPartTier,                "modeling NBV",      true},
     {stage_name::kNextView,        "path search",               true},
     {stage_name::kSimplify,        "path search",               true},
     {stage_name::kMesh,            "meshing",                   true},

@@ -122,6 +122,11 @@ int main(int argc, char** argv) {
                        "without one) or paper (the paper's alone)")
       ->capture_default_str()
       ->check(CLI::IsMember({"boundary", "paper"}));
+  CLI::Option* part_tier = scan_cmd->add_flag(
+      "--part-tier", scan.part_tier,
+      "A third tier of the view rule: when neither the 15% rule nor its second tier finds a "
+      "reachable view, apply the 15% rule to each part of the targets (one side of one region) "
+      "in turn, largest first; more complete models of large objects, at more compute");
   CLI::Option* baseline = scan_cmd->add_flag(
       "--baseline", scan.baseline,
       "The paper-faithful loop that robot times are measured against: --exploration paper "
@@ -129,6 +134,7 @@ int main(int argc, char** argv) {
   for (const char* name : {"--exploration", "--view-order", "--no-path-simplify",
                            "--modeling-stop-scans", "--targets"})
     baseline->excludes(scan_cmd->get_option(name));
+  baseline->excludes(part_tier);
   scan_cmd->add_flag("--resume", scan.resume,
                      "Continue the run recorded in OUT/dataset (a killed run): re-process its "
                      "scans, restore the arm and the planner, then plan on; --max-scans counts "

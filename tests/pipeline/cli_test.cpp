@@ -262,7 +262,8 @@ TEST_F(CliTest, MissingSceneFileAndBadOptionsExitTwo) {
            {"--baseline --no-path-simplify", "--no-path-simplify"},
            {"--baseline --modeling-stop-scans 2", "--modeling-stop-scans"},
            {"--targets all", "--targets"},
-           {"--baseline --targets boundary", "--targets"}}) {
+           {"--baseline --targets boundary", "--targets"},
+           {"--baseline --part-tier", "--part-tier"}}) {
     const Outcome r = run("scan " + scene + " --out " + (dir_ / "stop").string() + " " + bad);
     EXPECT_EQ(r.status, 2) << bad;
     EXPECT_NE(r.output.find(option), std::string::npos) << bad << ": " << r.output;

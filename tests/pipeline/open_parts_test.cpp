@@ -1,6 +1,6 @@
-// What a run leaves open (pipeline/open_parts.h): the grouping against a brute-force reference,
-// the reasons from what the planner found, the ties of the uncovered surface, and a run's
-// report.json and report.html.
+// What a run leaves open (pipeline/open_parts.h): the parts, the reasons from what the planner
+// found, the ties of the uncovered surface, and a run's report.json and report.html. The
+// grouping itself is tested against a brute-force reference in tests/kernels/link_groups_test.cpp.
 
 #include "pipeline/open_parts.h"
 
@@ -8,7 +8,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -19,54 +18,6 @@ namespace insitu {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Connected components by breadth-first search over all pairs.
-std::vector<std::vector<std::uint32_t>> brute_groups(const Eigen::Matrix3Xd& xyz, double link_m,
-                                                     const std::vector<std::uint8_t>& labels) {
-  const auto n = static_cast<std::size_t>(xyz.cols());
-  std::vector<int> group(n, -1);
-  std::vector<std::vector<std::uint32_t>> out;
-  for (std::size_t s = 0; s < n; ++s) {
-    if (group[s] >= 0) continue;
-    std::vector<std::uint32_t> members{static_cast<std::uint32_t>(s)};
-    group[s] = static_cast<int>(out.size());
-    for (std::size_t k = 0; k < members.size(); ++k)
-      for (std::size_t j = 0; j < n; ++j)
-        if (group[j] < 0 && labels[j] == labels[members[k]] &&
-            (xyz.col(j) - xyz.col(members[k])).squaredNorm() < link_m * link_m) {
-          group[j] = group[s];
-          members.push_back(static_cast<std::uint32_t>(j));
-        }
-    std::sort(members.begin(), members.end());
-    out.push_back(std::move(members));
-  }
-  std::stable_sort(out.begin(), out.end(),
-                   [](const auto& a, const auto& b) { return a.size() > b.size(); });
-  return out;
-}
-
-TEST(OpenParts, LinkGroupsAreTheConnectedComponents) {
-  std::mt19937_64 rng(4);
-  std::uniform_real_distribution<double> u(0.0, 0.5);
-  std::uniform_int_distribution<int> label(0, 2);
-  for (int trial = 0; trial < 5; ++trial) {
-    const int n = 600;
-    Eigen::Matrix3Xd xyz(3, n);
-    std::vector<std::uint8_t> labels(n);
-    for (int i = 0; i < n; ++i) {
-      xyz.col(i) = Eigen::Vector3d(u(rng), u(rng), 0.3 * u(rng));
-      labels[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(trial == 0 ? 0 : label(rng));
-    }
-    EXPECT_EQ(link_groups(xyz, 0.04, labels), brute_groups(xyz, 0.04, labels)) << trial;
-  }
-  // Without labels all points are alike.
-  Eigen::Matrix3Xd line(3, 4);
-  line << 0, 0.03, 0.06, 0.2, 0, 0, 0, 0, 0, 0, 0, 0;
-  const auto groups = link_groups(line, 0.04);
-  ASSERT_EQ(groups.size(), 2u);
-  EXPECT_EQ(groups[0], (std::vector<std::uint32_t>{0, 1, 2}));
-  EXPECT_EQ(groups[1], (std::vector<std::uint32_t>{3}));
-}
 
 TEST(OpenParts, TheReasonIsHowFarThePlannerGot) {
   PartViews v;
