@@ -170,6 +170,33 @@ void TargetStage::index_target(std::uint32_t t, const Eigen::Vector3f& p) {
   merge_hash_.set(key, t);
 }
 
+std::size_t TargetStage::drop_observed(const RangeImage& image, const Pose& X_WS, std::size_t n) {
+  observed_.resize(n);
+  observed_by_scan(n, query_xyz_.data(), image, rays_, X_WS, rule_,
+                   static_cast<float>(config_.seen_tolerance_m),
+                   static_cast<float>(scanner_.max_range_m), parallelism_, observed_.data());
+  std::size_t dropped = 0;
+  for (std::size_t c = 0; c < n; ++c)
+    if (observed_[c] && keep_[c]) {
+      keep_[c] = 0;
+      ++dropped;
+    }
+  return dropped;
+}
+
+void TargetStage::set_new_target(TargetSet* out, std::size_t i, const Eigen::Vector3f& p,
+                                 const Eigen::Vector3f& normal, TargetKind kind, int scan_index,
+                                 std::uint8_t pca_normal) {
+  const auto c = static_cast<Eigen::Index>(i);
+  out->mutable_position_W().col(c) = p;
+  out->mutable_normal_W().col(c) = normal;
+  out->mutable_kind()[i] = kind;
+  out->mutable_scan_index()[i] = scan_index;
+  out->mutable_weight()[i] = 1.0f;
+  out->mutable_pca_normal()[i] = pca_normal;
+  out->mutable_attempts()[i] = 0;
+}
+
 void TargetStage::merge_into(TargetSet* out, std::size_t existing, int scan_index) {
   std::size_t kept = 0;
   for (std::size_t c = 0; c < candidates_.size(); ++c) kept += keep_[c] ? 1 : 0;
@@ -189,14 +216,10 @@ void TargetStage::merge_into(TargetSet* out, std::size_t existing, int scan_inde
       continue;
     }
     index_target(static_cast<std::uint32_t>(size), p);
-    const auto t = static_cast<Eigen::Index>(size);
-    out->mutable_position_W().col(t) = p;
-    out->mutable_normal_W().col(t).setZero();
-    out->mutable_kind()[size] = sample_far_[s] ? TargetKind::kFar : TargetKind::kNear;
-    out->mutable_scan_index()[size] = scan_index;
-    out->mutable_weight()[size] = 1.0f;
-    out->mutable_pca_normal()[size] = 0;
-    out->mutable_attempts()[size] = 0;
+    // The normal comes later (compute_normals()).
+    set_new_target(out, size, p, Eigen::Vector3f::Zero(),
+                   sample_far_[s] ? TargetKind::kFar : TargetKind::kNear, scan_index,
+                   /*pca_normal=*/0);
     target_line_.push_back(sample_line_[s]);
     ++size;
   }
@@ -319,7 +342,7 @@ void TargetStage::add_boundary_targets(const RangeImage& image, const Pose& X_WS
   // 27 cells about the return's, and its neighbours in the 125 about it.
   const CellIndex cells(rule.radius_m);
   scan_cells_.clear(1024);
-  scan_cell_keys_.clear();
+  scan_cell_list_.clear();
   const Eigen::Matrix3f R = X_WS.rotation().cast<float>();
   const Eigen::Vector3f t = X_WS.translation().cast<float>();
   for (int row = 0; row < image.height; ++row)
@@ -328,19 +351,17 @@ void TargetStage::add_boundary_targets(const RangeImage& image, const Pose& X_WS
       if (!(r > 0.0f) || !std::isfinite(r)) continue;
       const Eigen::Vector3f p = R * (r * rays_.ray_S(row, col)) + t;
       if (!object_bbox_.contains(p.cast<double>())) continue;
-      const std::uint64_t key = CellIndex::key(cells.cell_of(p.data()));
+      const Eigen::Vector3i cell = cells.cell_of(p.data());
+      const std::uint64_t key = CellIndex::key(cell);
       if (scan_cells_.find(key) != CellHash::kNone) continue;
       scan_cells_.set(key, 1);
-      scan_cell_keys_.push_back(key);
+      scan_cell_list_.push_back(cell);
     }
-  if (scan_cell_keys_.empty()) return;
-  const auto unpack = [](std::uint64_t key, int shift) {
-    return static_cast<int>((key >> shift) & ((1u << 21) - 1)) - (1 << 20);
-  };
-  query_cells_.clear(27 * scan_cell_keys_.size());
-  tree_cells_.clear(125 * scan_cell_keys_.size());
-  for (const std::uint64_t key : scan_cell_keys_) {
-    const int i = unpack(key, 42), j = unpack(key, 21), k = unpack(key, 0);
+  if (scan_cell_list_.empty()) return;
+  query_cells_.clear(27 * scan_cell_list_.size());
+  tree_cells_.clear(125 * scan_cell_list_.size());
+  for (const Eigen::Vector3i& cell : scan_cell_list_) {
+    const int i = cell.x(), j = cell.y(), k = cell.z();
     for (int dz = -2; dz <= 2; ++dz)
       for (int dy = -2; dy <= 2; ++dy)
         for (int dx = -2; dx <= 2; ++dx) {
@@ -418,21 +439,10 @@ void TargetStage::add_boundary_targets(const RangeImage& image, const Pose& X_WS
   if (proposals == 0) return;
 
   // Drop those a scan observed, this one included.
-  const auto tolerance = static_cast<float>(config_.seen_tolerance_m);
-  const auto max_range = static_cast<float>(scanner_.max_range_m);
   keep_.assign(proposals, 1);
-  observed_.resize(proposals);
-  const auto drop_observed = [&](const RangeImage& view_image, const Pose& view_X_WS) {
-    observed_by_scan(proposals, query_xyz_.data(), view_image, rays_, view_X_WS, rule_, tolerance,
-                     max_range, parallelism_, observed_.data());
-    for (std::size_t c = 0; c < proposals; ++c)
-      if (observed_[c] && keep_[c]) {
-        keep_[c] = 0;
-        ++stats_.boundary_seen;
-      }
-  };
-  drop_observed(image, X_WS);
-  for (const View& view : views_) drop_observed(view.image, view.X_WS);
+  stats_.boundary_seen += drop_observed(image, X_WS, proposals);
+  for (const View& view : views_)
+    stats_.boundary_seen += drop_observed(view.image, view.X_WS, proposals);
 
   // Merge (step 4's rule) into the targets: resized to the upper bound, then trimmed.
   std::size_t size = targets_.size();
@@ -446,14 +456,8 @@ void TargetStage::add_boundary_targets(const RangeImage& image, const Pose& X_WS
       continue;
     }
     index_target(static_cast<std::uint32_t>(size), p);
-    const auto col = static_cast<Eigen::Index>(size);
-    targets_.mutable_position_W().col(col) = p;
-    targets_.mutable_normal_W().col(col) = boundary_normals_.col(boundary_best_[c]);
-    targets_.mutable_kind()[size] = TargetKind::kBoundary;
-    targets_.mutable_scan_index()[size] = scan_index;
-    targets_.mutable_weight()[size] = 1.0f;
-    targets_.mutable_pca_normal()[size] = 1;
-    targets_.mutable_attempts()[size] = 0;
+    set_new_target(&targets_, size, p, boundary_normals_.col(boundary_best_[c]),
+                   TargetKind::kBoundary, scan_index, /*pca_normal=*/1);
     ++size;
     ++stats_.boundary_added;
   }
@@ -502,16 +506,8 @@ void TargetStage::update(const RangeImage& image, const Pose& X_WS, int scan_ind
     query_xyz_.resize(3, static_cast<Eigen::Index>(candidates_.size()));
     for (std::size_t c = 0; c < candidates_.size(); ++c)
       query_xyz_.col(static_cast<Eigen::Index>(c)) = sample_xyz_.col(candidates_[c]);
-    observed_.resize(candidates_.size());
-    for (const View& view : views_) {
-      observed_by_scan(candidates_.size(), query_xyz_.data(), view.image, rays_, view.X_WS, rule_,
-                       tolerance, max_range, parallelism_, observed_.data());
-      for (std::size_t c = 0; c < candidates_.size(); ++c)
-        if (observed_[c] && keep_[c]) {
-          keep_[c] = 0;
-          ++stats_.seen_before;
-        }
-    }
+    for (const View& view : views_)
+      stats_.seen_before += drop_observed(view.image, view.X_WS, candidates_.size());
   }
 
   // 4. Merge into the kept targets; 5. normals of the new ones.

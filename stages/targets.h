@@ -251,6 +251,13 @@ class TargetStage : public Stage {
   // Step 4's rule for one point: the first target of *out closer than merge_distance_m to p
   // (CellHash::kNone if none, or if merging is off).
   std::uint32_t merge_target(const TargetSet& out, const Eigen::Vector3f& p) const;
+  // Steps 3 and 6: clears keep_[c] for each of the first n points of query_xyz_ that the scan
+  // (image at X_WS) observed; returns how many it cleared.
+  std::size_t drop_observed(const RangeImage& image, const Pose& X_WS, std::size_t n);
+  // Writes target i of *out (sized already): a new target, weight 1, no attempts.
+  static void set_new_target(TargetSet* out, std::size_t i, const Eigen::Vector3f& p,
+                             const Eigen::Vector3f& normal, TargetKind kind, int scan_index,
+                             std::uint8_t pca_normal);
   // Indexes target t (at p) for merge_target().
   void index_target(std::uint32_t t, const Eigen::Vector3f& p);
   // Step 6: proposes, tests and merges the boundary targets of this scan into targets_.
@@ -295,7 +302,7 @@ class TargetStage : public Stage {
   std::vector<std::uint32_t> merge_next_;  // next target in the same cell
   // Step 6's scratch.
   CellHash scan_cells_, query_cells_, tree_cells_, sample_cells_, spacing_cells_;
-  std::vector<std::uint64_t> scan_cell_keys_;
+  std::vector<Eigen::Vector3i> scan_cell_list_;  // the cells of scan_cells_, in order met
   std::vector<std::uint32_t> boundary_query_, boundary_best_;
   Eigen::Matrix3Xf boundary_xyz_, boundary_normals_, boundary_outward_, proposal_xyz_;
   std::vector<float> boundary_gap_;
