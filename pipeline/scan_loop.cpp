@@ -70,15 +70,9 @@ RunResult ScanLoop::replay(const Scan& scan, const ScanOrigin& origin) {
 RunResult ScanLoop::mesh() { return scheduler_.run(*mesh_, buffers_); }
 
 PartViews ScanLoop::views_of(const TargetSet& part, const RobotState& robot) {
-  if (!view_search_)
-    view_search_ = std::make_unique<StageGraph>(planning_.view_search_stages(),
-                                                inputs({Planning::carried_buffers()}));
-  const TargetSet kept = buffers_.get(buffer::kActiveTargets);
-  buffers_.get(buffer::kActiveTargets) = part;
   buffers_.get(buffer::kIteration).initial = false;
   buffers_.get(buffer::kRobotState) = robot;
-  scheduler_.run(*view_search_, buffers_);
-  buffers_.get(buffer::kActiveTargets) = kept;
+  run_for_targets(buffers_, part, planning_.view_search_stages());
 
   PartViews out;
   const ViewCandidates& views = buffers_.get(buffer::kViews);

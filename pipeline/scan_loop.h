@@ -108,7 +108,6 @@ class ScanLoop {
   std::unique_ptr<StageGraph> iteration_;
   std::unique_ptr<StageGraph> replay_;
   std::unique_ptr<StageGraph> mesh_;
-  std::unique_ptr<StageGraph> view_search_;  ///< made on first use
   Scheduler scheduler_;
 };
 

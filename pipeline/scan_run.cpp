@@ -553,11 +553,7 @@ void ScanRun::diagnose_open_parts() {
   RobotState robot = robot_;
   if (!report_.scans.empty()) robot.q_rad = report_.scans.back().joint_rad;
   for (OpenPart& part : open.parts) {
-    std::vector<std::uint8_t> keep(targets.size(), 0);
-    for (const std::uint32_t t : part.members) keep[t] = 1;
-    TargetSet subset = targets;
-    subset.keep_if(keep);
-    part.views = loop_->views_of(subset, robot);
+    part.views = loop_->views_of(targets.subset(part.members), robot);
     part.reason = open_reason(part.views, part.members.size(), part.given_up);
   }
   if (ModelEvaluator* evaluator = truth_.evaluator()) {

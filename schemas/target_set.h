@@ -93,6 +93,15 @@ class TargetSet {
     copy_target(other, i, n);
   }
 
+  /// The targets at `indices` (each < size()), in their order in this set.
+  TargetSet subset(const std::vector<std::uint32_t>& indices) const {
+    std::vector<std::uint8_t> keep(size(), 0);
+    for (const std::uint32_t i : indices) keep[i] = 1;
+    TargetSet out = *this;
+    out.keep_if(keep);
+    return out;
+  }
+
   /// Keeps the targets whose keep[i] != 0 (keep has size() entries), in their order.
   void keep_if(const std::vector<std::uint8_t>& keep) {
     std::size_t out = 0;

@@ -9,6 +9,15 @@
 
 namespace insitu {
 
+void run_for_targets(BufferStore& buffers, const TargetSet& targets,
+                     const std::vector<Stage*>& stages) {
+  TargetSet& active = buffers.get(buffer::kActiveTargets);
+  TargetSet kept = std::move(active);
+  active = targets;
+  for (Stage* s : stages) s->run(buffers);
+  buffers.get(buffer::kActiveTargets) = std::move(kept);
+}
+
 std::vector<std::string> PartTierStage::reads() const {
   std::vector<std::string> out =
       buffer_names(buffer::kPlan, buffer::kExploration, buffer::kActiveTargets);
@@ -30,26 +39,20 @@ void PartTierStage::run(BufferStore& buffers) {
   const Plan& exploration = buffers.get(buffer::kExploration);
   if (plans_something(buffers.get(buffer::kPlan), exploration)) return;
   const Plan before = buffers.get(buffer::kPlan);
-  TargetSet& active = buffers.get(buffer::kActiveTargets);
-  const TargetSet all = active;
+  const TargetSet all = buffers.get(buffer::kActiveTargets);
   const std::vector<std::vector<std::uint32_t>> groups =
       link_groups(all.position_W().cast<double>(), config_.link_m,
                   facings(all.normal_W().cast<double>()));
   for (const std::vector<std::uint32_t>& part : groups) {
     if (part.size() < config_.min_targets || tier.parts_tried >= config_.max_parts) break;
-    std::vector<std::uint8_t> keep(all.size(), 0);
-    for (const std::uint32_t t : part) keep[t] = 1;
-    active = all;
-    active.keep_if(keep);
     ++tier.parts_tried;
-    for (Stage* s : {nbv_, view_configs_, goals_, path_search_}) s->run(buffers);
+    run_for_targets(buffers, all.subset(part), {nbv_, view_configs_, goals_, path_search_});
     if (buffers.get(buffer::kPlan).kind == PlanKind::kModeling) {
       tier.active = true;
       tier.part_targets = part.size();
       break;
     }
   }
-  active = all;
   tier.first_detail = before.detail;
   // Nothing reachable: the plan is the tiers' before, which says why they found nothing.
   if (!tier.active) buffers.get(buffer::kPlan) = before;

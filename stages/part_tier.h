@@ -35,6 +35,14 @@
 
 namespace insitu {
 
+class TargetSet;
+
+/// Runs `stages` in order with the active targets (buffer "active_targets") set to `targets`,
+/// then puts the active targets back: what the planner finds for those targets alone. Used by
+/// PartTierStage and by the end of a run's diagnosis (ScanLoop::views_of()).
+void run_for_targets(BufferStore& buffers, const TargetSet& targets,
+                     const std::vector<Stage*>& stages);
+
 struct PartTierConfig {
   /// Off by default (`scan --part-tier` turns it on): README, "The part tier", has what it
   /// gains and costs.
