@@ -159,14 +159,15 @@ inline bool mesh_input(std::span<const std::uint8_t> bytes) {
 }
 
 /// "OP\nLINE": LINE (one response line without its '\n') as the driver's answer to request OP
-/// (hello, move, scan or bye), through parse_protocol_response() and the op's reader, as
-/// ExternalExecutor does. Inputs without a known OP are ignored (false).
+/// (hello, move, scan, relocate or bye), through parse_protocol_response() and the op's reader,
+/// as ExternalExecutor does. Inputs without a known OP are ignored (false).
 inline bool executor_response_input(std::span<const std::uint8_t> bytes) {
   const std::string text = as_text(bytes);
   const std::size_t newline = text.find('\n');
   if (newline == std::string::npos) return false;
   const std::string op = text.substr(0, newline);
-  if (op != "hello" && op != "move" && op != "scan" && op != "bye") return false;
+  if (op != "hello" && op != "move" && op != "scan" && op != "relocate" && op != "bye")
+    return false;
   const std::string line = text.substr(newline + 1);
   try {
     const ProtocolResponse response = parse_protocol_response(line, op);
@@ -186,6 +187,12 @@ inline bool executor_response_input(std::span<const std::uint8_t> bytes) {
       check(std::isfinite(scan.range_scale_m) && scan.range_scale_m > 0, "range_scale_m > 0");
       check(!scan.png.empty(), "png named");
       check(scan.X_WS.matrix().allFinite(), "finite scanner pose");
+    } else if (op == "relocate") {
+      const RelocateResponse relocate = relocate_response_from_json(response.message);
+      for (double q : relocate.reported_rad) check(std::isfinite(q), "finite joint");
+      check(relocate.X_WB.matrix().allFinite(), "finite base pose");
+      const double duration_s = relocate.duration_s.value_or(0.0);
+      check(std::isfinite(duration_s) && duration_s >= 0, "duration_s >= 0");
     }
   } catch (const InputError&) {
     return false;

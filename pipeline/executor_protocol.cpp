@@ -87,4 +87,15 @@ ScanResponse scan_response_from_json(const json& response) {
   return scan;
 }
 
+RelocateResponse relocate_response_from_json(const json& response) {
+  RelocateResponse relocate;
+  relocate.reported_rad = joints_from_response(response);
+  relocate.X_WB = pose_from_json_quat_wxyz(response.at("base"), "", "/base");
+  relocate.moved = response.at("moved").get<bool>();
+  relocate.message = response.value("message", std::string());
+  if (response.contains("duration_s"))
+    relocate.duration_s = finite_number_from_json(response["duration_s"], "", "/duration_s");
+  return relocate;
+}
+
 }  // namespace insitu

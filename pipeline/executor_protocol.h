@@ -34,14 +34,14 @@ struct ProtocolResponse {
   nlohmann::json message;
 };
 
-/// Parses the response line to request `op` ("hello", "move", "scan", "bye"; the line without
-/// its '\n'): JSON syntax (parse_json_text), then the schema definition error_response when
-/// "ok" is false, else OP_response.
+/// Parses the response line to request `op` ("hello", "move", "scan", "relocate", "bye"; the
+/// line without its '\n'): JSON syntax (parse_json_text), then the schema definition
+/// error_response when "ok" is false, else OP_response.
 /// @throws InputError("", where, message) as parse_json_text() and validate_json();
 ///         std::invalid_argument for an op the protocol does not have.
 ProtocolResponse parse_protocol_response(const std::string& line, std::string_view op);
 
-/// The "joint_deg" of a validated hello, move or scan response, in radians.
+/// The "joint_deg" of a validated hello, move, scan or relocate response, in radians.
 /// @throws InputError("", "/joint_deg/J", ...) for a missing or non-finite angle.
 JointVector joints_from_response(const nlohmann::json& response);
 
@@ -67,5 +67,17 @@ struct ScanResponse {
 /// @throws InputError as joints_from_response(), and pose_from_json_quat_wxyz() for
 ///         "/scanner_pose" (a quaternion far from unit norm, a non-finite number).
 ScanResponse scan_response_from_json(const nlohmann::json& response);
+
+/// A validated relocate_response.
+struct RelocateResponse {
+  bool moved = false;           ///< false: the base stands where it stood
+  Pose X_WB = Pose::Identity(); ///< where the driver believes the base now stands (world)
+  JointVector reported_rad{};   ///< the configuration the arm reports after it
+  std::optional<double> duration_s;  ///< how long it took, when the driver says
+  std::string message;          ///< the driver's, may be empty
+};
+/// @throws InputError as joints_from_response(), and pose_from_json_quat_wxyz() for "/base"
+///         (a quaternion far from unit norm, a non-finite number).
+RelocateResponse relocate_response_from_json(const nlohmann::json& response);
 
 }  // namespace insitu

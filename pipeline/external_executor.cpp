@@ -25,6 +25,7 @@
 #include "schemas/dataset.h"
 #include "schemas/error.h"
 #include "schemas/pose.h"
+#include "schemas/pose_json.h"
 
 extern char** environ;
 
@@ -343,6 +344,7 @@ ExternalExecutor::ExternalExecutor(std::string command, const ScannerConfig& sca
     const json response = call("hello", {{"op", "hello"}, {"protocol", kExecutorProtocolVersion}});
     reported_rad_ = joints_from(response, "hello");
     timed_moves_ = response.value("timed_moves", false);
+    relocates_ = response.value("relocates", false);
   } catch (...) {
     shutdown();
     throw;
@@ -390,7 +392,7 @@ json ExternalExecutor::call(const std::string& op, const json& request) {
                         label() + ": printed output that answers no request before '" + op +
                             "': " + excerpt(extra));
   }
-  const Clock::time_point deadline = Clock::now() + to_duration(config_.timeout_s);
+  const Clock::time_point deadline = Clock::now() + to_duration(timeout_of(op));
   switch (process_->write_all(request.dump() + "\n", deadline)) {
     case DriverProcess::Io::kOk: break;
     case DriverProcess::Io::kClosed: fail_exited(op, "");
@@ -436,8 +438,11 @@ void ExternalExecutor::fail_exited(const std::string& op, const std::string& par
 
 void ExternalExecutor::fail_timeout(const std::string& op, const std::string& partial_line) {
   process_->stop(to_duration(config_.shutdown_timeout_s));
-  std::string message = label() + " did not answer '" + op + "' within " + format_seconds(config_.timeout_s) +
-                        " s (--executor-timeout-s); it was stopped";
+  std::string message = label() + " did not answer '" + op + "' within " +
+                        format_seconds(timeout_of(op)) +
+                        (op == "relocate" ? " s (ExternalExecutorConfig::relocate_timeout_s)"
+                                          : " s (--executor-timeout-s)") +
+                        "; it was stopped";
   if (!partial_line.empty()) message += " (it had sent an unterminated line: " + excerpt(partial_line) + ")";
   throw ExecutorError(ExecutorError::Reason::kTimeout, message);
 }
@@ -529,6 +534,36 @@ Scan ExternalExecutor::scan(int index) {
   }
   reported_rad_ = scan.joint_rad;
   return scan;
+}
+
+RelocationResult ExternalExecutor::relocate(const Pose& X_WB) {
+  RelocationResult result;
+  if (!relocates_) {
+    // As Executor's default: a driver that did not offer it is never sent the request (it
+    // would fail the unknown op, and so the run).
+    result.reported_rad = reported_rad_;
+    result.message = "the driver cannot move the arm's base (its hello did not say relocates)";
+    return result;
+  }
+  if (!X_WB.matrix().allFinite())
+    throw std::invalid_argument("ExternalExecutor::relocate: the base pose is not finite");
+  const json response =
+      call("relocate", {{"op", "relocate"}, {"base", pose_to_json_quat_wxyz(X_WB)}});
+  RelocateResponse reply;
+  try {
+    reply = relocate_response_from_json(response);
+  } catch (const InputError& e) {
+    fail_malformed("relocate", e.what());
+  }
+  result.moved = reply.moved;
+  result.X_WB = reply.X_WB;
+  result.reported_rad = reply.reported_rad;
+  result.duration_s = reply.duration_s.value_or(0.0);
+  result.message = reply.message;
+  if (!result.moved && result.message.empty())
+    result.message = "the driver reports that the base was not moved";
+  reported_rad_ = result.reported_rad;
+  return result;
 }
 
 }  // namespace insitu

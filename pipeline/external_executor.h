@@ -6,7 +6,7 @@
 ///
 ///   insitu -> driver                              driver -> insitu
 ///   {"op": "hello", "protocol": 1}                {"ok": true, "protocol": 1, "joint_deg": [6],
-///                                                  ["timed_moves": true]}
+///                                                  ["timed_moves": true,] ["relocates": true]}
 ///   {"op": "move", "path_deg": [[6], ...],        {"ok": true, "reached": b, "joint_deg": [6],
 ///    ["times_s": [t, ...]]}                        "path_length_rad": x, ["duration_s": t,]
 ///                                                  "message": "..."}
@@ -14,12 +14,18 @@
 ///                                                  "range_scale_m": s, "joint_deg": [6],
 ///                                                  "scanner_pose": {"xyz", "quat_wxyz"},
 ///                                                  ["duration_s": t]}
-///
-/// The keys in brackets are optional: times_s goes only to a driver whose hello said
-/// timed_moves, so a driver written before them never sees it.
+///   {"op": "relocate",                            {"ok": true, "moved": b,
+///    "base": {"xyz", "quat_wxyz"}}                 "base": {"xyz", "quat_wxyz"},
+///                                                  "joint_deg": [6], ["duration_s": t,]
+///                                                  ["message": "..."]}
 ///   {"op": "bye"}                                 {"ok": true}, then the driver exits
 ///   any request                                   {"ok": false, "error": "..."}
+///
+/// The keys in brackets are optional. times_s goes only to a driver whose hello said
+/// timed_moves, and relocate only to one whose hello said relocates, so a driver written before
+/// them never sees either.
 
+#include <algorithm>
 #include <cstddef>
 #include <memory>
 #include <stdexcept>
@@ -68,6 +74,9 @@ class ExecutorError : public std::runtime_error {
 struct ExternalExecutorConfig {
   /// Per request: from the start of writing the request to the end of the response line.
   double timeout_s = 30.0;
+  /// The same for relocate, which waits for an operator to push the cart and confirm: the
+  /// larger of this and timeout_s.
+  double relocate_timeout_s = 900.0;
   /// At shutdown: how long bye and the driver's exit may take; and after SIGTERM, how long
   /// before SIGKILL.
   double shutdown_timeout_s = 2.0;
@@ -82,11 +91,11 @@ class DriverProcess;  // the child and its pipes (external_executor.cpp)
 /// started; a terminal's Ctrl-C therefore reaches insitu only, and the driver sees its stdin
 /// close when insitu goes), the child's stdin and stdout on pipes, its stderr shared with ours.
 /// The constructor sends hello; reported_configuration() is then the hello's joint_deg, and after
-/// each move or scan the joint_deg of its response.
+/// each move, scan or relocate the joint_deg of its response.
 ///
 /// Every response is parsed by parse_protocol_response() and the *_from_json() readers of
 /// pipeline/executor_protocol.h: validated against the protocol schema, then semantically: finite numbers
-/// (JSON has no NaN; an overflowing literal is rejected), a near-unit quaternion, and the scan's
+/// (JSON has no NaN; an overflowing literal is rejected), near-unit quaternions, and the scan's
 /// PNG (png is resolved against the current working directory when relative) a 16-bit
 /// greyscale image of exactly `scanner`'s width x height, decoded with read_range_image() of
 /// schemas/dataset.h (samples to metres exactly as a recorded dataset is read). Requests are
@@ -127,13 +136,27 @@ class ExternalExecutor final : public Executor {
   /// driver's PNG, and the driver's duration_s or else the scanner's scan_time_s.
   /// @throws std::invalid_argument if index < 0; ExecutorError as move().
   Scan scan(int index) override;
+  /// One relocate request with the base pose X_WB, when the driver's hello said relocates; the
+  /// result carries the driver's moved, base (as X_WB), joint_deg and message, and its
+  /// duration_s or else 0 (not known). "moved": false with no message gets a generic one. To a
+  /// driver that did not say relocates nothing is sent: !moved at the last reported
+  /// configuration, with a message saying the driver cannot move the arm's base.
+  /// @throws std::invalid_argument for a non-finite X_WB; ExecutorError as move().
+  RelocationResult relocate(const Pose& X_WB) override;
 
   const std::string& command() const { return command_; }
   /// Whether the driver's hello said timed_moves (it is sent each move's times_s).
   bool timed_moves() const { return timed_moves_; }
+  /// Whether the driver's hello said relocates (it can move the arm's base; relocate() asks it).
+  bool relocates() const { return relocates_; }
 
  private:
   std::string label() const;
+  /// The timeout of request `op`, seconds (ExternalExecutorConfig).
+  double timeout_of(const std::string& op) const {
+    return op == "relocate" ? std::max(config_.timeout_s, config_.relocate_timeout_s)
+                            : config_.timeout_s;
+  }
   void shutdown() noexcept;
   /// Sends `request` and returns the validated "ok": true response; keeps its line in
   /// last_line_ for messages.
@@ -150,6 +173,7 @@ class ExternalExecutor final : public Executor {
   std::unique_ptr<DriverProcess> process_;
   JointVector reported_rad_{};
   bool timed_moves_ = false;
+  bool relocates_ = false;
   std::string last_line_;  ///< the last response line read
 };
 

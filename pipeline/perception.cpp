@@ -28,7 +28,7 @@ Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& work
     : parallelism_(parallelism),
       refine_poses_(refine_poses),
       ingest_(scanner, object_bbox),
-      register_(perception_register_config(pose_sigma)),
+      register_(perception_register_config(pose_sigma), RegisterStageBuffers{}, parallelism),
       map_update_(scanner, robot ? *robot : RobotConfig{},
                   MapUpdateConfig{.filter_robot_body = robot != nullptr}, parallelism,
                   refine_poses ? buffer::kRefined : buffer::kRegistration),

@@ -90,6 +90,8 @@ class Perception {
   /// capsule with radius + margin < 0 is empty).
   std::size_t assume_free(const std::vector<std::array<Capsule, kNumArmCapsules>>& bodies,
                           double margin_m);
+  /// The arm's base now stands at X_WB (another station): where the map's body filter puts it.
+  void set_robot_base(const Pose& X_WB) { map_update_.set_robot_base(X_WB); }
   /// Meshes the current model (the "mesh" stage), on this perception's own scheduler.
   RunResult mesh();
   /// The "mesh" stage (reads model, writes mesh), for a larger graph's store.
@@ -102,6 +104,10 @@ class Perception {
   /// The last scan's registration result.
   const RegisterResult& registration() const {
     return buffers_->get(buffer::kRegistration).result;
+  }
+  /// The last scan's whole registration (with the station search, for a new station's first).
+  const ScanRegistration& scan_registration() const {
+    return buffers_->get(buffer::kRegistration);
   }
   /// Sets each record's model_X_WS to the pose its scan's points now have in the model (the
   /// multi-view refinement moves earlier scans; without it nothing changes).

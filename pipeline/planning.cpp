@@ -104,6 +104,10 @@ std::vector<Stage*> Planning::view_search_stages() {
           &path_search_};
 }
 
+std::vector<Stage*> Planning::station_search_stages() {
+  return {&nbv_, &fallback_view_configs_};
+}
+
 std::vector<std::string> Planning::carried_buffers() {
   return buffer_names(buffer::kIteration, buffer::kRobotState, buffer::kActiveTargets,
                       buffer::kVisitedViews, buffer::kMap, buffer::kTargets);

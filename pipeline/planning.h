@@ -99,6 +99,9 @@ class Planning {
   /// collision, and the first tier's cap would stop before the free ones), the roadmap's goals
   /// and the path search (ScanLoop::views_of()).
   std::vector<Stage*> view_search_stages();
+  /// The NBV (ungated) and the view configurations with fallback_max_configs: what a base
+  /// station is judged by before the arm stands there (pipeline/stations.h; no roadmap yet).
+  std::vector<Stage*> station_search_stages();
 
   const PlanningConfig& config() const { return config_; }
   const ViewSpace& view_space() const { return nbv_.space(); }

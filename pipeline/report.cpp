@@ -1,6 +1,7 @@
 #include "pipeline/report.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "pipeline/stage_table.h"
 #include "schemas/atomic_file.h"
@@ -45,6 +46,59 @@ nlohmann::json open_parts_json(const OpenParts& open) {
           {"scattered_targets", open.scattered_targets},
           {"uncovered", uncovered},
           {"compute_ms", open.compute_ms}};
+}
+
+nlohmann::json base_json(const Pose& X_WB) {
+  const Eigen::Vector3d x = X_WB.linear().col(0);
+  return {{"xyz", vec_json(X_WB.translation())},
+          {"yaw_deg", rad_to_deg(std::atan2(x.y(), x.x()))}};
+}
+
+nlohmann::json stations_json(const std::vector<StationRecord>& stations) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const StationRecord& s : stations) {
+    nlohmann::json entry = {{"station", s.station},
+                            {"first_scan", s.first_scan},
+                            {"scans", s.scans},
+                            {"base_requested", base_json(s.X_WB_requested)},
+                            {"base_reported", base_json(s.X_WB_reported)},
+                            {"base_estimated", base_json(s.X_WB_estimated)}};
+    if (s.X_WB_true) entry["base_true"] = base_json(*s.X_WB_true);
+    if (!s.why.empty()) entry["why"] = s.why;
+    if (!s.judged.empty()) {
+      nlohmann::json judged = nlohmann::json::array();
+      for (const StationJudgement& j : s.judged)
+        judged.push_back({{"station", j.station},
+                          {"best_free_votes", j.views.best_free_votes},
+                          {"best_open_votes", j.views.best_open_votes},
+                          {"free_viewpoints", j.views.free_viewpoints},
+                          {"free", j.views.free},
+                          {"unknown", j.views.unknown},
+                          {"in_collision", j.views.in_collision},
+                          {"home_clear", j.views.home_clear}});
+      entry["judged"] = judged;
+    }
+    if (s.registration) {
+      const StationSearch& r = *s.registration;
+      entry["registration"] = {{"accepted", r.accepted},
+                               {"detail", r.detail},
+                               {"starts", r.starts},
+                               {"converged", r.converged},
+                               {"base_offset_m", r.base_offset_m},
+                               {"base_yaw_deg", rad_to_deg(r.base_yaw_rad)}};
+    }
+    if (s.registration_error)
+      entry["registration_error"] = {{"object_mm", s.registration_error->object_m * 1e3},
+                                     {"rotation_deg",
+                                      rad_to_deg(s.registration_error->rotation_rad)}};
+    if (s.station > 0) {
+      entry["return_path_rad"] = s.return_path_rad;
+      entry["return_motion_s"] = s.return_motion_s;
+      entry["relocation_s"] = s.relocation_s;
+    }
+    out.push_back(std::move(entry));
+  }
+  return out;
 }
 
 }  // namespace
@@ -121,6 +175,7 @@ nlohmann::ordered_json to_json(const RunReport& report) {
     if (s.scan_s) record["scan_s"] = *s.scan_s;
     if (s.coverage) record["coverage"] = *s.coverage;
     if (!s.registration.empty()) record["registration"] = s.registration;
+    if (s.station > 0) record["station"] = s.station;
     const auto pose_error = [](const ScanRecord::PoseError& e) {
       return json{{"object_mm", e.object_m * 1e3}, {"rotation_deg", rad_to_deg(e.rotation_rad)}};
     };
@@ -219,6 +274,10 @@ nlohmann::ordered_json to_json(const RunReport& report) {
   if (report.baseline) out["baseline"] = true;
   out["targets_rule"] = report.targets_rule;
   if (report.open_parts) out["open_parts"] = open_parts_json(*report.open_parts);
+  if (!report.stations.empty()) {
+    out["stations"] = stations_json(report.stations);
+    if (!report.stations_detail.empty()) out["stations_detail"] = report.stations_detail;
+  }
   if (report.min_view_fraction) out["min_view_fraction"] = *report.min_view_fraction;
   if (report.second_tier_fraction) out["second_tier_fraction"] = *report.second_tier_fraction;
   return out;

@@ -12,6 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "pipeline/open_parts.h"
+#include "pipeline/stations.h"
+#include "stages/register.h"
 #include "schemas/pose.h"
 #include "schemas/robot_config.h"
 #include "stages/planning_buffers.h"
@@ -77,6 +79,32 @@ struct ScanRecord {
   /// for a replayed one).
   std::string why;
   std::map<std::string, double> stage_ms;  ///< contract §4 stage names
+  /// The base station the scan was taken from (0: the scene's base; README "Base stations").
+  int station = 0;
+};
+
+/// One base station the run stood at (report.json "stations"): the scene's base (station 0)
+/// and each station it moved to, in order.
+struct StationRecord {
+  int station = 0;      ///< 0: the scene's robot.base; k: its robot.stations.bases[k - 1]
+  int first_scan = 0;   ///< the index of the first scan taken there
+  int scans = 0;        ///< scans taken there
+  /// Why the run left the station before and picked this one (empty for station 0).
+  std::string why;
+  /// The stations judged when this one was picked, with what a free view there would see.
+  std::vector<StationJudgement> judged;
+  Pose X_WB_requested = Pose::Identity();  ///< the scene's pose of it
+  Pose X_WB_reported = Pose::Identity();   ///< where the executor said the base stands
+  Pose X_WB_estimated = Pose::Identity();  ///< after the first scan's registration
+  std::optional<Pose> X_WB_true;           ///< where the simulator put it
+  /// The first scan's registration over the placement bound (stations after the first).
+  std::optional<StationSearch> registration;
+  /// That scan's registration error at the object (ScanRecord::registration_error), where the
+  /// simulator knows the truth.
+  std::optional<ScanRecord::PoseError> registration_error;
+  double return_path_rad = 0;  ///< the arm's way back to its home configuration before
+  double return_motion_s = 0;
+  double relocation_s = 0;     ///< the cart's move
 };
 
 /// Measured against the true scene along every executed path.
@@ -117,6 +145,10 @@ struct RunReport {
   /// What the run left open, and why (pipeline/open_parts.h): report.json's "open_parts";
   /// `scan` only.
   std::optional<OpenParts> open_parts;
+  /// The base stations stood at, when the scene allows others (robot.stations): report.json's
+  /// "stations", and why the run moved no further ("stations_detail").
+  std::vector<StationRecord> stations;
+  std::string stations_detail;
   Termination termination = Termination::kNoProgress;
   std::string termination_detail;   ///< a sentence saying why the run ended
   std::vector<ScanRecord> scans;

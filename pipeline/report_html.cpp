@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <map>
 #include <set>
 #include <sstream>
@@ -267,6 +268,39 @@ std::string open_section(const RunReport& report) {
   return out.str();
 }
 
+// "Base stations": where the base stood, why the run moved it, and how well each station's first
+// scan was registered (report.stations).
+std::string stations_section(const RunReport& report) {
+  if (report.stations.empty()) return "";
+  std::ostringstream out;
+  out << "<h2>Base stations</h2>\n<p class=\"detail\">Where the arm's base stood: the scene's "
+         "base (station 0) and each station the run moved it to when no view from where it "
+         "stood could make progress. A station's first scan is registered to the model over "
+         "the cart's placement bound; the base is then where that registration puts it.";
+  if (!report.stations_detail.empty())
+    out << " No further station: " << html_escape(report.stations_detail) << ".";
+  out << "</p>\n<table><thead><tr><th>station</th><th>first scan</th><th>scans</th>"
+         "<th class=\"text\">base (x, y m; yaw deg)</th><th class=\"text\">placement found"
+         "</th><th>error at the object (mm / deg)</th><th class=\"text\">why</th></tr>"
+         "</thead><tbody>\n";
+  for (const StationRecord& s : report.stations) {
+    const Pose& X = s.X_WB_estimated;
+    const Eigen::Vector3d x = X.linear().col(0);
+    out << "<tr><td>" << s.station << "</td><td>" << s.first_scan << "</td><td>" << s.scans
+        << "</td><td class=\"text\">" << fixed(X.translation().x(), 3) << ", "
+        << fixed(X.translation().y(), 3) << "; " << fixed(rad_to_deg(std::atan2(x.y(), x.x())), 1)
+        << "</td><td class=\"text\">"
+        << (s.registration ? html_escape(s.registration->detail) : std::string("—"))
+        << "</td><td>";
+    if (s.registration_error)
+      out << fixed(s.registration_error->object_m * 1e3, 2) << " / "
+          << fixed(rad_to_deg(s.registration_error->rotation_rad), 3);
+    out << "</td><td class=\"text\">" << html_escape(s.why) << "</td></tr>\n";
+  }
+  out << "</tbody></table>\n";
+  return out.str();
+}
+
 }  // namespace
 
 std::string report_html(const ReportHtmlInputs& in) {
@@ -318,7 +352,8 @@ std::string report_html(const ReportHtmlInputs& in) {
                         {"scan_colours", scan_colours(report.scans.size())},
                         {"model_pictures", figures(render_model_pictures(in))},
                         {"arm_section", arm_section(render_arm_pictures(in), report.scans.size())},
-                        {"open_section", open_section(report)},
+                        // The stations come first: the parts left open are what they left.
+                        {"open_section", stations_section(report) + open_section(report)},
                         {"scan_columns", scan_columns(report)},
                         {"scan_rows", scan_rows(report)},
                         {"three_module_js", base64(three_module_js())},

@@ -36,6 +36,13 @@ std::optional<Dataset> read_dataset_to_resume(const std::filesystem::path& datas
                        std::string("recorded with a ") + key + " other than the scene's (" +
                            scene.file.string() + "): --resume continues a run of the same scene");
   }
+  // A run that moved its base would have to be resumed at that base, with the station's
+  // registration and roadmap rebuilt: not supported (README "Base stations").
+  for (std::size_t i = 0; i < recorded.scans.size(); ++i)
+    if (recorded.scans[i].placement)
+      throw InputError(file, "/scans/" + std::to_string(i) + "/base_placement",
+                       "the recorded run moved the arm's base to another station; --resume "
+                       "does not continue such a run (process rebuilds its model)");
   if (!recorded.scans.empty() && !recorded.scans[0].origin.kind.empty() &&
       recorded.scans[0].origin.kind != "initial")
     throw InputError(file, "/scans/0/kind", "the first scan of a run must be \"initial\"");

@@ -32,6 +32,7 @@
 #include "pipeline/open_parts.h"
 #include "pipeline/perception.h"
 #include "pipeline/planning.h"
+#include "pipeline/stations.h"
 #include "pipeline/scheduler.h"
 #include "schemas/dataset.h"
 #include "schemas/pose_sigma.h"
@@ -81,11 +82,34 @@ class ScanLoop {
   /// For the end of a run (pipeline/open_parts.h): the roadmap is updated as in an iteration.
   PartViews views_of(const TargetSet& part, const RobotState& robot);
 
+  /// The arm's base has moved to another station: `scene` is the run's scene with the base
+  /// (robot.X_WB) where it now stands as far as insitu knows. The planners are made anew for
+  /// it (an empty roadmap, no view visited, no exploration view given up), the map's body
+  /// filter follows it, and every target's attempts start again from 0 (they were made from
+  /// the other base). The map, the model and the targets stay: they are in the world frame.
+  void move_base(const Scene& scene);
+  /// Every scan from now on is reported through X_correction_W (the station's registration),
+  /// and the next one carries `placement` (ScanStage::set_station()).
+  void set_station(const Pose& X_correction_W, std::optional<BasePlacement> placement) {
+    scan_.set_station(X_correction_W, std::move(placement));
+  }
+  /// The arm's way from `robot` to `goal_rad`, a roadmap node (the station's home: the robot's
+  /// first node there), along the roadmap's free edges; its first entry robot.q_rad; empty
+  /// when the roadmap does not join them. `refresh_roadmap`: update the roadmap against the
+  /// map first (a scan was taken since planning last ran), as views_of() does.
+  std::vector<JointVector> path_to(const JointVector& goal_rad, const RobotState& robot,
+                                   bool refresh_roadmap);
+  /// How well the arm at the base of `scene` could see the targets now, before it is moved
+  /// there (pipeline/stations.h): the NBV over all of them (their attempts start again there)
+  /// and their view configurations at that base against the map, on a store of its own (this
+  /// loop's buffers are only read); and whether its body at `home_rad` there meets the map.
+  StationViews views_from(const Scene& scene, const JointVector& home_rad);
+
   /// The iteration's graph (the file comment).
   const StageGraph& graph() const { return *iteration_; }
   Perception& perception() { return perception_; }
   const Perception& perception() const { return perception_; }
-  const Planning& planning() const { return planning_; }
+  const Planning& planning() const { return *planning_; }
   /// The last iteration's choice, motion and scan (as the executor gave it).
   const NextView& next_view() const { return buffers_.get(buffer::kNextView); }
   /// The path the arm was sent along: next_view()'s, simplified.
@@ -98,9 +122,13 @@ class ScanLoop {
   std::size_t active_targets() const { return buffers_.get(buffer::kActiveTargets).size(); }
 
  private:
+  void build_iteration();
+
   BufferStore buffers_;  // first: the stages' owners below emplace into it
+  ScanLoopConfig config_;
+  Parallelism parallelism_;
   Perception perception_;
-  Planning planning_;
+  std::unique_ptr<Planning> planning_;  // made anew when the base moves (move_base())
   MoveStage move_;
   ScanStage scan_;
   RecordStage record_;

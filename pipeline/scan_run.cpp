@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <system_error>
+#include <utility>
 
 #include "kernels/ur_kinematics.h"
 #include "pipeline/external_executor.h"
@@ -13,6 +15,8 @@
 #include "pipeline/resume.h"
 #include "pipeline/run_outputs.h"
 #include "pipeline/scan_loop.h"
+#include "pipeline/scan_run_parts.h"
+#include "pipeline/stations.h"
 #include "pipeline/scheduler.h"
 #include "pipeline/stop_rules.h"
 #include "pipeline/sim/clearance.h"
@@ -29,164 +33,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-/// Bad options are bad input (exit 2), found before anything is written.
-void check_scan_options(const ScanOptions& options, const Scene& scene) {
-  if (options.max_scans < 1) throw InputError("--max-scans", "--max-scans", "must be at least 1");
-  const std::vector<std::string> planners = view_planner_names();
-  if (std::find(planners.begin(), planners.end(), options.planner) == planners.end())
-    throw InputError("", "--planner", "no planner named '" + options.planner + "'");
-  if (options.modeling_stop_scans && *options.modeling_stop_scans < 0)
-    throw InputError("", "--modeling-stop-scans", "must be at least 0 (0: never)");
-  if (!(options.modeling_stop_fraction >= 0.0 && options.modeling_stop_fraction < 1.0))
-    throw InputError("", "--modeling-stop-fraction", "must be in [0, 1)");
-  if (!(options.min_view_fraction >= 0.0 && options.min_view_fraction < 1.0))
-    throw InputError("", "--min-view-fraction", "must be in [0, 1)");
-  if (!(options.second_tier_fraction >= 0.0 &&
-        (options.second_tier_fraction == 0.0 ||
-         options.second_tier_fraction < options.min_view_fraction)))
-    throw InputError("", "--second-tier-fraction",
-                     "must be 0 (off) or in (0, --min-view-fraction)");
-  if (options.part_tier && options.planner != "torabi")
-    throw InputError("", "--part-tier",
-                     "applies to --planner torabi only (the paper's planner), not '" +
-                         options.planner + "'");
-  const ScanOptions defaults;
-  const bool own_share = options.min_view_fraction != defaults.min_view_fraction;
-  const bool own_second = options.second_tier_fraction != defaults.second_tier_fraction;
-  if (options.planner != "torabi" && (own_share || own_second))
-    throw InputError("", own_share ? "--min-view-fraction" : "--second-tier-fraction",
-                     "applies to --planner torabi only (the paper's planner), not '" +
-                         options.planner + "'");
-  require_object_in_reach(scene);
-}
+/// The scans a new station may take before the run gives up placing it.
+constexpr std::size_t kStationScans = 3;
 
-std::filesystem::path prepare_out_dir(const std::filesystem::path& out_dir) {
-  std::error_code ec;
-  std::filesystem::create_directories(out_dir, ec);
-  if (ec || !std::filesystem::is_directory(out_dir))
-    throw InputError(out_dir.string(), "--out",
-                     "cannot create the output folder" + (ec ? ": " + ec.message() : std::string()));
-  return out_dir;
-}
-
-/// Safety along paths an external executor ran: the commanded path against the true scene, at
-/// the same resolution the simulator checks its own motion (contract §4).
-class PathSafety {
- public:
-  explicit PathSafety(const Scene& scene) : clearance_(scene) {}
-  void add(const std::vector<JointVector>& path_rad) {
-    for_each_path_step(path_rad, kStepRad, [&](const JointVector& q) {
-      const double d = clearance_.min_distance_m(q);
-      safety_.min_clearance_m = std::min(safety_.min_clearance_m, d);
-      safety_.collisions += d <= 0 ? 1 : 0;
-      ++safety_.checked_configurations;
-      return true;
-    });
-  }
-  const SimSafety& safety() const { return safety_; }
-
- private:
-  static constexpr double kStepRad = kPi / 180.0;
-  TrueClearance clearance_;
-  SimSafety safety_;
-};
-
-/// The arm and scanner a run drives: the built-in simulator, or a real arm's driver (whose
-/// commanded paths are checked against the scene's shapes, where it has any).
-struct RunExecutor {
-  RunExecutor(const ScanOptions& options, const Scene& scene) {
-    if (options.executor_command.empty()) {
-      sim = std::make_unique<SimExecutor>(scene, options.seed);
-      executor = sim.get();
-      return;
-    }
-    external = std::make_unique<ExternalExecutor>(
-        options.executor_command, scene.scanner,
-        ExternalExecutorConfig{.timeout_s = options.executor_timeout_s});
-    executor = external.get();
-    if (!scene.objects.empty() || !scene.obstacles.empty()) path_safety.emplace(scene);
-  }
-  SimSafety safety() const {
-    return sim ? sim->safety() : path_safety ? path_safety->safety() : SimSafety{};
-  }
-
-  std::unique_ptr<SimExecutor> sim;
-  std::unique_ptr<ExternalExecutor> external;
-  std::optional<PathSafety> path_safety;
-  Executor* executor = nullptr;
-};
-
-/// The error of `X_used` (the scanner pose a scan was placed at) against the true pose, relative
-/// to E_0 (the initial scan's world-to-model map, X_used_0 X_true_0^-1), at the point c_W: see
-/// ScanRecord::PoseError.
-ScanRecord::PoseError relative_pose_error(const Pose& X_used, const Pose& X_true,
-                                          const Pose& E_0, const Eigen::Vector3d& c_W) {
-  const Pose relative = X_used * X_true.inverse() * E_0.inverse();
-  return {(relative * c_W - c_W).norm(), Eigen::AngleAxisd(relative.linear()).angle()};
-}
-
-/// An iteration's compute, ms: the wall time of its run but for the robot's own (the motion
-/// and the scan, which nothing runs beside). Its stages overlap where the data allow, so this
-/// is less than the sum of their stage_ms.
-double compute_wall_ms(const RunResult& run) {
-  if (run.timings.empty()) return 0.0;
-  double start_ms = run.timings.front().start_ms, end_ms = run.timings.front().end_ms;
-  double robot_ms = 0.0;
-  for (const StageTiming& t : run.timings) {
-    start_ms = std::min(start_ms, t.start_ms);
-    end_ms = std::max(end_ms, t.end_ms);
-    if (!is_compute_stage(t.name)) robot_ms += t.wall_ms;
-  }
-  return end_ms - start_ms - robot_ms;
-}
-
-/// Where the simulator knows the truth: each scan's pose errors, relative to the initial scan
-/// (whose reported pose defines the model's frame), and the model's coverage.
-class TruthObserver {
- public:
-  TruthObserver(const Scene& scene, const SimExecutor* sim, Parallelism parallelism)
-      : scene_(scene), sim_(sim) {
-    if (scene.objects.empty()) return;
-    const World& world = sim ? sim->world() : own_world_.emplace(scene);
-    evaluator_.emplace(scene, world, EvaluateConfig{}, parallelism);
-  }
-  ModelEvaluator* evaluator() { return evaluator_ ? &*evaluator_ : nullptr; }
-  const World* world() const { return sim_ ? &sim_->world() : own_world_ ? &*own_world_ : nullptr; }
-
-  /// After scan `entry` was perceived (reported at `X_reported`); `earlier` are the entries of
-  /// the scans before it, whose final errors the multi-view refinement may have changed.
-  /// `with_poses`: the live simulator's truth is known (not for replayed scans).
-  void observe(const Pose& X_reported, const Perception& perception, bool with_poses,
-               ScanRecord* entry, std::vector<ScanRecord>* earlier) {
-    if (sim_ && with_poses) {
-      const Pose X_true = sim_->scanner_pose(sim_->true_configuration());
-      const Pose& X_used = perception.registered_X_WS();
-      if (!E_0_) E_0_ = X_used * X_true.inverse();
-      const Eigen::Vector3d c_W = scene_.object_bbox.center();
-      entry->reported_error = relative_pose_error(X_reported, X_true, *E_0_, c_W);
-      entry->registration_error = relative_pose_error(X_used, X_true, *E_0_, c_W);
-      true_X_WS_.resize(static_cast<std::size_t>(entry->index) + 1);
-      true_X_WS_[static_cast<std::size_t>(entry->index)] = X_true;
-      // The multi-view refinement (if on) has moved the earlier views too: their final errors.
-      const MultiViewRefinement& views = perception.views();
-      for (std::size_t k = 0; k < views.size(); ++k) {
-        const auto i = static_cast<std::size_t>(views.scan_index(k));
-        if (i >= true_X_WS_.size() || !true_X_WS_[i]) continue;
-        ScanRecord& record = i == static_cast<std::size_t>(entry->index) ? *entry : earlier->at(i);
-        record.final_error = relative_pose_error(views.pose(k), *true_X_WS_[i], *E_0_, c_W);
-      }
-    }
-    if (evaluator_) entry->coverage = evaluator_->evaluate(perception.model()).coverage;
-  }
-
- private:
-  const Scene& scene_;
-  const SimExecutor* sim_;
-  std::optional<World> own_world_;
-  std::optional<ModelEvaluator> evaluator_;
-  std::optional<Pose> E_0_;
-  std::vector<std::optional<Pose>> true_X_WS_;  // by scan index
-};
 
 /// One `scan` run: the loop of Fig. 5 around ScanLoop's iterations, with what the user sees of
 /// it (progress, report, trace) and the faults it watches for.
@@ -217,6 +66,27 @@ class ScanRun {
   bool stopped_by_fault();
   // report_.open_parts: what the run left open, and why (pipeline/open_parts.h).
   void diagnose_open_parts();
+  /// When no view from this station makes progress while targets remain (`why`): moves the
+  /// base to the best station not used yet, if one would see enough of them, and takes its
+  /// first scan (README "Base stations"). False when the run stays (stations_detail says
+  /// why) or the move failed (the run has ended then). `roadmap_current`: the roadmap was
+  /// updated since the last scan (planning just ran); `at_home`: the arm stands at its home
+  /// configuration already (after a station whose first scans were refused).
+  bool move_to_next_station(const std::string& why, bool roadmap_current, bool at_home = false);
+  /// Moves the arm along `path_rad` outside the iteration's graph (the way home, the wrist's
+  /// turns at a new station), timed like every motion and checked like the planned ones.
+  MotionResult move_directly(const std::vector<JointVector>& path_rad) {
+    if (run_executor_.path_safety) run_executor_.path_safety->add(path_rad);
+    return executor_.move(time_path(path_rad, scene_.robot.scaled_rate_limits()));
+  }
+  /// The scene with the arm's base at X_WB.
+  Scene scene_at(const Pose& X_WB) const {
+    Scene s = scene_;
+    s.robot.X_WB = X_WB;
+    return s;
+  }
+  /// The free region assumed around the base at scene.robot.X_WB and the arm's home there.
+  void assume_free_at(const Scene& scene, const JointVector& home_rad);
   void end(Termination termination, std::string detail) {
     report_.termination = termination;
     report_.termination_detail = std::move(detail);
@@ -242,6 +112,14 @@ class ScanRun {
   Progress progress_;
   RobotState robot_;
   EmptyScanWatch empty_scans_;
+  /// Base stations: which of robot.stations.bases were used, the home configuration of the
+  /// station the arm stands at, and the index of its first scan.
+  std::vector<bool> station_used_;
+  JointVector station_home_rad_{};
+  int station_first_scan_ = 0;
+  int station_ = 0;  // the station the arm stands at (0: the scene's base)
+  // Robot time of the wrist's turn home after a refused station, for the next one's scan.
+  double carried_motion_s_ = 0.0, carried_path_rad_ = 0.0;
 };
 
 ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_point started)
@@ -337,6 +215,18 @@ ScanRun::ScanRun(const ScanOptions& options, const Scene& scene, Clock::time_poi
   // region around the configuration of its initial scan.
   robot_ = RobotState{executor_.reported_configuration(), -1};
   const JointVector home_rad = replay_ ? resumed_->scans[0].joint_rad : robot_.q_rad;
+  assume_free_at(scene, home_rad);
+  station_home_rad_ = home_rad;
+  station_used_.assign(scene.robot.stations.X_WB.size(), false);
+  if (!scene.robot.stations.X_WB.empty()) {
+    StationRecord first;
+    first.X_WB_requested = first.X_WB_reported = first.X_WB_estimated = scene.robot.X_WB;
+    if (run_executor_.sim) first.X_WB_true = scene.robot.X_WB;
+    report_.stations.push_back(std::move(first));
+  }
+}
+
+void ScanRun::assume_free_at(const Scene& scene, const JointVector& home_rad) {
   Perception& perception = loop_->perception();
   perception.assume_body_free(
       scene.robot, scene.scanner.X_FS,
@@ -400,12 +290,18 @@ bool ScanRun::next() {
     return false;
   }
   std::string stopped;
+  // The rule looks at this station's scans alone: those before were taken from another base.
+  const std::vector<ScanRecord> here(report_.scans.begin() + station_first_scan_,
+                                     report_.scans.end());
   if (modeling_stopped_paying(
-          report_.scans,
+          here,
           ModelingStopRule{options_.modeling_stop_scans.value_or(0),
                            options_.modeling_stop_fraction},
           &stopped)) {
-    end(Termination::kNoProgress, stopped);
+    if (static_cast<int>(report_.scans.size()) < options_.max_scans &&
+        move_to_next_station(stopped, /*roadmap_current=*/false))
+      return true;
+    if (report_.termination_detail.empty()) end(Termination::kNoProgress, stopped);
     return false;
   }
   if (static_cast<int>(report_.scans.size()) >= options_.max_scans) {
@@ -431,12 +327,14 @@ bool ScanRun::next() {
     report_.roadmap_phases.push_back(loop_->roadmap().phases);
   }
   if (next.plan.kind == PlanKind::kNone) {
+    if (!report_.scans.empty())
+      trace_.add_run(run, iteration, "planning", report_.scans.back().stage_ms);
+    if (seen && move_to_next_station(next.plan.detail, /*roadmap_current=*/true)) return true;
+    if (!report_.termination_detail.empty()) return false;  // the move to a station failed
     end(Termination::kNoProgress,
         seen ? next.plan.detail
              : "no point of the object box has been seen (it is hidden or out of the "
                "scanner's reach): " + next.plan.detail);
-    if (!report_.scans.empty())
-      trace_.add_run(run, iteration, "planning", report_.scans.back().stage_ms);
     return false;
   }
   const bool modeling = next.plan.kind == PlanKind::kModeling;
@@ -502,6 +400,7 @@ std::optional<ScanRecord> ScanRun::take_entry(const RunResult& run, ScanKind kin
   entry.path_length_rad = motion.path_length_rad;
   entry.motion_s = motion.duration_s;
   entry.scan_s = taken.duration_s;
+  entry.station = station_;
   trace_.add_run(run, index, phase, entry.stage_ms);
   const Perception& perception = loop_->perception();
   perception.describe(&entry);
@@ -521,6 +420,165 @@ std::optional<ScanRecord> ScanRun::take_entry(const RunResult& run, ScanKind kin
   return entry;
 }
 
+bool ScanRun::move_to_next_station(const std::string& why, bool roadmap_current, bool at_home) {
+  const BaseStations& stations = scene_.robot.stations;
+  if (stations.X_WB.empty()) return false;
+  const std::size_t all_targets = loop_->perception().targets().size();
+  // A station is worth the move when a free view there would clear the second tier's bar (a
+  // share of all the targets, as the view rule's own fallback asks), and at least one target.
+  const auto min_votes = static_cast<std::uint32_t>(std::max<double>(
+      1.0, std::ceil(planning_config_.fallback_min_fraction * static_cast<double>(all_targets))));
+  std::vector<StationJudgement> judged;
+  for (std::size_t i = 0; i < stations.X_WB.size(); ++i)
+    if (!station_used_[i])
+      judged.push_back({static_cast<int>(i) + 1,
+                        loop_->views_from(scene_at(stations.X_WB[i]), station_home_rad_)});
+  StationChoice choice = choose_station(std::move(judged), min_votes);
+  if (choice.station == 0) {
+    report_.stations_detail = choice.detail;
+    return false;
+  }
+  StationRecord record;
+  record.station = choice.station;
+  record.why = why + "; " + choice.detail;
+  record.judged = std::move(choice.judged);
+  record.X_WB_requested = stations.X_WB[static_cast<std::size_t>(choice.station - 1)];
+  const int index = static_cast<int>(report_.scans.size());
+
+  // The arm back to its home configuration (the cart is moved with the arm folded there).
+  const std::vector<JointVector> home_path =
+      at_home ? std::vector<JointVector>{}
+              : loop_->path_to(station_home_rad_, robot_, /*refresh_roadmap=*/!roadmap_current);
+  if (home_path.empty() && !at_home) {
+    report_.stations_detail = "station " + std::to_string(choice.station) +
+                              " was chosen, but the roadmap holds no path back to the home "
+                              "configuration to move the base from";
+    return false;
+  }
+  const MotionResult back = at_home ? MotionResult{} : move_directly(home_path);
+  record.return_path_rad = back.path_length_rad;
+  record.return_motion_s = back.duration_s;
+  if (!back) {
+    report_.faults.push_back({"motion_failed", index, "stopped", back.message});
+    end(Termination::kNoProgress, "the motion home before the move to station " +
+                                      std::to_string(choice.station) + " failed: " + back.message);
+    return false;
+  }
+  const RelocationResult moved = executor_.relocate(record.X_WB_requested);
+  record.relocation_s = moved.duration_s;
+  if (!moved) {
+    report_.stations_detail = "station " + std::to_string(choice.station) +
+                              " was chosen, but the base was not moved: " + moved.message;
+    robot_ = RobotState{executor_.reported_configuration(), -1};
+    return false;
+  }
+  station_used_[static_cast<std::size_t>(choice.station - 1)] = true;
+  record.X_WB_reported = moved.X_WB;
+  if (run_executor_.sim) record.X_WB_true = run_executor_.sim->true_base();
+
+  // The station's first scans, registered over the placement bound: from the wrist turns
+  // around home whose views see most of the model, until one is placed (pipeline/stations.h).
+  const Scene reported = scene_at(moved.X_WB);
+  loop_->move_base(reported);
+  station_ = choice.station;
+  robot_ = RobotState{moved.reported_rad, -1};
+  const JointVector home_rad = robot_.q_rad;
+  const std::vector<JointVector> views = station_scan_configs(
+      reported.robot, scene_.scanner, loop_->perception().model(), home_rad,
+      planning_config_.home_region_wrist_rad, kStationScans);
+  double before_s = back.duration_s + moved.duration_s + std::exchange(carried_motion_s_, 0.0);
+  double before_rad = back.path_length_rad + std::exchange(carried_path_rad_, 0.0);
+  const ScanRegistration* registration = nullptr;
+  for (const JointVector& q : views) {
+    if (max_joint_difference_rad(q, robot_.q_rad) > 0.0) {
+      // A turn of the wrist inside the region assumed free around home.
+      const MotionResult m = move_directly({robot_.q_rad, q});
+      before_s += m.duration_s;
+      before_rad += m.path_length_rad;
+      if (!m) {
+        report_.faults.push_back({"motion_failed", index, "stopped", m.message});
+        end(Termination::kNoProgress, "a wrist turn at station " +
+                                          std::to_string(choice.station) + " failed: " +
+                                          m.message);
+        return false;
+      }
+      robot_ = RobotState{m.reported_rad, -1};
+    }
+    loop_->set_station(Pose::Identity(),
+                       BasePlacement{.station = choice.station,
+                                     .X_WB = moved.X_WB,
+                                     .error_m = stations.placement_error_m,
+                                     .error_rad = stations.placement_error_rad});
+    const RunResult run = loop_->iterate(/*initial=*/true, robot_);
+    std::optional<ScanRecord> taken = take_entry(run, ScanKind::kInitial);
+    if (!taken) {
+      end(Termination::kNoProgress, "a first scan at station " +
+                                        std::to_string(choice.station) + " failed: " +
+                                        report_.faults.back().detail);
+      return false;
+    }
+    taken->motion_s = taken->motion_s.value_or(0.0) + before_s;
+    taken->path_length_rad += before_rad;
+    before_s = before_rad = 0.0;
+    registration = &loop_->perception().scan_registration();
+    record.registration = registration->station;
+    record.registration_error = taken->registration_error;
+    record.first_scan = taken->index;
+    taken->why = "a first scan at station " + std::to_string(choice.station) +
+                 (registration->refused ? " (not placed: not integrated)" : "");
+    report_.compute_ms.push_back(compute_wall_ms(run));
+    report_.scans.push_back(std::move(*taken));
+    if (!registration->refused) break;
+  }
+  if (!registration || registration->refused) {
+    const std::string refused =
+        "the first scans at station " + std::to_string(choice.station) +
+        " could not be placed in the model, so they were not integrated: " +
+        (registration && registration->station ? registration->station->detail : std::string());
+    report_.stations.push_back(std::move(record));
+    // The base here is not known well enough to plan from: the wrist turns back to home (inside
+    // the region assumed free around it) and the cart goes on to the next station worth it,
+    // whose pose is the floor's, not this one's. Without one the run ends, its model untouched.
+    if (max_joint_difference_rad(robot_.q_rad, home_rad) > 0.0) {
+      const MotionResult m = move_directly({robot_.q_rad, home_rad});
+      if (!m) {
+        report_.faults.push_back({"motion_failed", index, "stopped", m.message});
+        end(Termination::kNoProgress, refused + "; and the wrist's turn home failed: " + m.message);
+        return false;
+      }
+      robot_ = RobotState{m.reported_rad, -1};
+      // Robot time: it counts with the next station's first scan.
+      carried_motion_s_ += m.duration_s;
+      carried_path_rad_ += m.path_length_rad;
+    }
+    station_home_rad_ = robot_.q_rad;
+    if (static_cast<int>(report_.scans.size()) < options_.max_scans &&
+        move_to_next_station(refused, /*roadmap_current=*/false, /*at_home=*/true))
+      return true;
+    if (report_.termination_detail.empty())
+      end(Termination::kNoProgress,
+          refused + "; the run stops there" +
+              (report_.stations_detail.empty() ? std::string()
+                                               : " (" + report_.stations_detail + ")"));
+    return false;
+  }
+  // The base as registration found it: the planners, the map's body filter and every later
+  // scan's reported pose go through it, and the free region is assumed around it.
+  const Pose& X_correction = registration->result.X_correction_W;
+  record.X_WB_estimated = X_correction * moved.X_WB;
+  const Scene estimated = scene_at(record.X_WB_estimated);
+  loop_->move_base(estimated);
+  loop_->set_station(X_correction, std::nullopt);
+  assume_free_at(estimated, home_rad);
+  // Where the arm stands now is where the next move of the base starts from.
+  station_home_rad_ = robot_.q_rad;
+  station_first_scan_ = record.first_scan;
+  report_.stations.push_back(std::move(record));
+  progress_.step(progress_state(index, "station", report_.scans.back().targets,
+                                report_.scans.back().why));
+  return true;
+}
+
 bool ScanRun::stopped_by_fault() {
   if (report_.faults.empty() || report_.faults.back().action != "stopped" ||
       report_.faults.back().scan != static_cast<int>(report_.scans.size()) - 1)
@@ -535,6 +593,10 @@ void ScanRun::finish() {
   report_.safety.min_clearance_m = safety.min_clearance_m;
   report_.checked_configurations = safety.checked_configurations;
   diagnose_open_parts();
+  for (StationRecord& station : report_.stations)
+    station.scans = static_cast<int>(std::count_if(
+        report_.scans.begin(), report_.scans.end(),
+        [&](const ScanRecord& s) { return s.station == station.station; }));
   progress_.finish();
   const RunResult meshed = loop_->mesh();
   write_run_outputs(out_dir_, loop_->perception(), meshed, started_, trace_, report_,

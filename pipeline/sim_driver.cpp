@@ -68,7 +68,9 @@ class ScanFolder {
 class SimDriver {
  public:
   SimDriver(const Scene& scene, std::uint64_t seed, const std::filesystem::path& scan_dir)
-      : executor_(scene, seed), folder_(scan_dir) {}
+      : executor_(scene, seed),
+        folder_(scan_dir),
+        relocates_(!scene.robot.stations.X_WB.empty()) {}
 
   void keep_scans() { folder_.keep(); }
 
@@ -85,8 +87,10 @@ class SimDriver {
       return error_response("request: expected an object with a string \"op\"");
     }
     const std::string name = op->get<std::string>();
-    if (name != "hello" && name != "move" && name != "scan" && name != "bye") {
-      return error_response("request: /op: unknown op \"" + name + "\" (allowed: \"hello\", \"move\", \"scan\", \"bye\")");
+    if (name != "hello" && name != "move" && name != "scan" && name != "relocate" &&
+        name != "bye") {
+      return error_response("request: /op: unknown op \"" + name +
+                            "\" (allowed: \"hello\", \"move\", \"scan\", \"relocate\", \"bye\")");
     }
     try {
       validate_protocol_message(request, name + "_request", "request");
@@ -100,6 +104,7 @@ class SimDriver {
       if (name == "hello") return hello();
       if (name == "move") return move(request["path_deg"], request.value("times_s", json::array()));
       if (name == "scan") return scan(request["index"].get<int>());
+      if (name == "relocate") return relocate(request["base"]);
     } catch (const std::exception& e) {
       return error_response(name + ": " + e.what());
     }
@@ -110,10 +115,12 @@ class SimDriver {
  private:
   json hello() {
     said_hello_ = true;
-    return {{"ok", true},
-            {"protocol", kExecutorProtocolVersion},
-            {"joint_deg", joints_to_json(executor_.reported_configuration())},
-            {"timed_moves", true}};
+    json out = {{"ok", true},
+                {"protocol", kExecutorProtocolVersion},
+                {"joint_deg", joints_to_json(executor_.reported_configuration())},
+                {"timed_moves", true}};
+    if (relocates_) out["relocates"] = true;
+    return out;
   }
 
   json move(const json& path_deg, const json& times_s) {
@@ -148,8 +155,35 @@ class SimDriver {
             {"duration_s", scan.duration_s}};
   }
 
+  // The cart is moved as SimExecutor::relocate() moves it. Its scans then report X_WS through
+  // the base it reports (the base answered here), so scan() needs nothing more.
+  json relocate(const json& base) {
+    if (!relocates_) {
+      // insitu never asks a driver whose hello did not offer it; another client has erred.
+      return error_response("relocate: the scene has no robot.stations, so this driver's hello "
+                            "did not say relocates");
+    }
+    Pose X_WB = Pose::Identity();
+    try {
+      X_WB = pose_from_json_quat_wxyz(base, "request", "/base");
+    } catch (const InputError& e) {
+      return error_response(e.what());  // "request: /base/quat_wxyz: ..."
+    }
+    const RelocationResult result = executor_.relocate(X_WB);
+    // A cart not put there leaves the base where the simulator reported it before.
+    const Pose& X_WB_reported = result.moved ? result.X_WB : executor_.reported_base();
+    json out = {{"ok", true},
+                {"moved", result.moved},
+                {"base", pose_to_json_quat_wxyz(X_WB_reported)},
+                {"joint_deg", joints_to_json(result.reported_rad)},
+                {"duration_s", result.duration_s}};
+    if (!result.message.empty()) out["message"] = result.message;
+    return out;
+  }
+
   SimExecutor executor_;
   ScanFolder folder_;
+  bool relocates_ = false;  // the scene has robot.stations: hello says relocates
   bool said_hello_ = false;
 };
 

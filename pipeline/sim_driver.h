@@ -25,11 +25,15 @@ struct SimDriverOptions {
 /// path_deg; scan runs SimExecutor::scan and writes the image to scan_dir/NNNN.png (NNNN = the
 /// index, at least 4 digits; an index taken twice overwrites) with write_range_image() at the
 /// dataset's default range_scale_m, answering the PNG's absolute path. The reported joint angles
-/// and scanner pose are the SimExecutor's, written with round-trip precision.
+/// and scanner pose are the SimExecutor's, written with round-trip precision. hello says
+/// timed_moves, and relocates when the scene has robot.stations; relocate then runs
+/// SimExecutor::relocate on the base and answers the base it reports (the requested one when
+/// moved, else where it stood), after which scans report their poses through that base.
 ///
-/// A request that is not JSON, violates its schema definition, has an unknown op, or comes
-/// before hello is answered {"ok": false, "error": "..."} (naming the JSON path) and the driver
-/// goes on; so is a failure while serving one (e.g. the PNG cannot be written).
+/// A request that is not JSON, violates its schema definition, has an unknown op, comes before
+/// hello, or is relocate without robot.stations (or with a non-unit quaternion) is answered
+/// {"ok": false, "error": "..."} (naming the JSON path) and the driver goes on; so is a failure
+/// while serving one (e.g. the PNG cannot be written).
 /// @return 0 after bye or at the end of `in`; 1 if `out` fails (insitu has gone).
 /// @throws InputError for a bad scene file (before anything is read or written), and
 ///         std::filesystem::filesystem_error if scan_dir cannot be created.

@@ -143,6 +143,11 @@ json scan_to_json(const DatasetScan& scan) {
   if (scan.origin.path_length_rad) entry["path_length_rad"] = *scan.origin.path_length_rad;
   if (scan.origin.motion_s) entry["motion_s"] = *scan.origin.motion_s;
   if (scan.origin.scan_s) entry["scan_s"] = *scan.origin.scan_s;
+  if (scan.placement)
+    entry["base_placement"] = {{"station", scan.placement->station},
+                               {"base", pose_to_json_quat_wxyz(scan.placement->X_WB)},
+                               {"error_m", scan.placement->error_m},
+                               {"error_deg", rad_to_deg(scan.placement->error_rad)}};
   return entry;
 }
 
@@ -270,6 +275,16 @@ Dataset dataset_from_json(const json& doc, const std::filesystem::path& dir, con
       scan.origin.motion_s = finite_number_from_json(s["motion_s"], file, p + "/motion_s");
     if (s.contains("scan_s"))
       scan.origin.scan_s = finite_number_from_json(s["scan_s"], file, p + "/scan_s");
+    if (s.contains("base_placement")) {
+      const json& b = s["base_placement"];
+      const std::string q = p + "/base_placement";
+      BasePlacement placed;
+      placed.station = b["station"].get<int>();
+      placed.X_WB = pose_from_json_quat_wxyz(b["base"], file, q + "/base");
+      placed.error_m = finite_number_from_json(b["error_m"], file, q + "/error_m");
+      placed.error_rad = deg_to_rad(finite_number_from_json(b["error_deg"], file, q + "/error_deg"));
+      scan.placement = placed;
+    }
     d.scans.push_back(std::move(scan));
   }
   return d;
@@ -335,6 +350,7 @@ Scan read_scan(const Dataset& dataset, std::size_t i) {
   scan.image = read_range_image(dataset.dir / entry.file, dataset);
   scan.X_WS = entry.X_WS;
   scan.joint_rad = entry.joint_rad;
+  scan.placement = entry.placement;
   return scan;
 }
 
@@ -393,7 +409,8 @@ void DatasetWriter::add(const Scan& scan, const ScanOrigin& origin) {
   char name[32];
   std::snprintf(name, sizeof name, "scans/%04zu.png", dataset_.scans.size());
   write_range_image(dataset_.dir / name, scan.image, dataset_.range_scale_m);
-  dataset_.scans.push_back(DatasetScan{name, scan.X_WS, scan.joint_rad, origin});
+  dataset_.scans.push_back(
+      DatasetScan{name, scan.X_WS, scan.joint_rad, origin, scan.placement});
   try {
     write_json();
   } catch (...) {
@@ -421,6 +438,12 @@ Scan as_recorded(const Scan& scan, double range_scale_m) {
   for (int j = 0; j < 6; ++j) {
     const nlohmann::json deg = rad_to_deg(scan.joint_rad[j]);
     recorded.joint_rad[j] = deg_to_rad(deg.get<double>());
+  }
+  if (scan.placement) {
+    BasePlacement placed = *scan.placement;
+    placed.X_WB = pose_from_json_quat_wxyz(pose_to_json_quat_wxyz(placed.X_WB), "", "");
+    placed.error_rad = deg_to_rad(nlohmann::json(rad_to_deg(placed.error_rad)).get<double>());
+    recorded.placement = placed;
   }
   return recorded;
 }

@@ -49,6 +49,7 @@ struct DatasetScan {
   Pose X_WS = Pose::Identity();    ///< scanner pose in the world as the robot reported it
   JointVector joint_rad{};         ///< joint angles as the robot reported them, radians
   ScanOrigin origin;               ///< optional provenance (empty when the file has none)
+  std::optional<BasePlacement> placement;  ///< "base_placement": a new station's first scan
 };
 
 struct Dataset {

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <string>
+#include <vector>
 
 #include "schemas/pose.h"
 
@@ -31,11 +32,21 @@ struct JointRateLimits {
   JointVector acceleration_rad_s2{};
 };
 
+/// Where else the arm's base may be put ("stations"): the world poses of the base frame an
+/// operator may push the cart to, and how far off the pushed cart may land.
+struct BaseStations {
+  std::vector<Pose> X_WB;                          ///< "bases"; empty: the base never moves
+  double placement_error_m = 0.05;                 ///< per axis, x and y of the base frame
+  double placement_error_rad = deg_to_rad(5.0);    ///< about the base frame's z axis
+  double relocation_time_s = 120.0;                ///< the cart's move, seconds
+};
+
 /// A resolved arm: whatever the scene gave (a preset or an explicit DH table), the loader
 /// fills every field here.
 struct RobotConfig {
   std::string preset;                    ///< "ur5e", "ur10e", or "" for an explicit table
   Pose X_WB = Pose::Identity();          ///< the arm's base frame B in the world ("base")
+  BaseStations stations;                 ///< "stations"
   std::array<DhRow, 6> dh{};
   std::array<JointLimit, 6> joint_limits{};
   std::array<double, 6> link_radii_m{};  ///< capsule radius of link i (the body moved by joint i)

@@ -57,6 +57,24 @@ Aabb box_from_json(const json& j, const std::string& file, const std::string& js
   return box;
 }
 
+BaseStations stations_from_json(const json& j, const std::string& file) {
+  BaseStations out;
+  const json& bases = j.at("bases");
+  for (std::size_t i = 0; i < bases.size(); ++i)
+    out.X_WB.push_back(
+        pose_from_json_rpy_deg(bases[i], file, "/robot/stations/bases/" + std::to_string(i)));
+  if (j.contains("placement_error_m"))
+    out.placement_error_m =
+        number(j["placement_error_m"], file, "/robot/stations/placement_error_m");
+  if (j.contains("placement_error_deg"))
+    out.placement_error_rad = deg_to_rad(
+        number(j["placement_error_deg"], file, "/robot/stations/placement_error_deg"));
+  if (j.contains("relocation_time_s"))
+    out.relocation_time_s =
+        number(j["relocation_time_s"], file, "/robot/stations/relocation_time_s");
+  return out;
+}
+
 RobotConfig robot_from_json(const json& j, const std::string& file) {
   RobotConfig robot;
   const bool explicit_table = j.contains("dh");
@@ -95,6 +113,7 @@ RobotConfig robot_from_json(const json& j, const std::string& file) {
 
   robot.X_WB = j.contains("base") ? pose_from_json_rpy_deg(j["base"], file, "/robot/base")
                                   : Pose::Identity();
+  if (j.contains("stations")) robot.stations = stations_from_json(j["stations"], file);
   robot.joint_noise_rad =
       j.contains("joint_noise_deg")
           ? deg_to_rad(number(j["joint_noise_deg"], file, "/robot/joint_noise_deg"))

@@ -34,6 +34,16 @@ struct MotionResult {
   explicit operator bool() const { return status == Status::kReached; }
 };
 
+/// What a relocation of the arm's base did (Executor::relocate()).
+struct RelocationResult {
+  bool moved = false;            ///< false: the base stands where it stood
+  Pose X_WB = Pose::Identity();  ///< where the executor believes the base now stands (world)
+  JointVector reported_rad{};    ///< the configuration the arm reports after it
+  double duration_s = 0;         ///< how long it took, seconds (0 when not known)
+  std::string message;           ///< why not, when !moved; may be empty otherwise
+  explicit operator bool() const { return moved; }
+};
+
 class Executor {
  public:
   virtual ~Executor() = default;
@@ -44,6 +54,17 @@ class Executor {
   /// Takes one range image where the arm stands; `index` is the scan's number in the run. The
   /// scan's duration_s says how long it took.
   virtual Scan scan(int index) = 0;
+  /// Moves the arm's base to `X_WB` (the world pose of a base station), the arm keeping its
+  /// present configuration (the caller brings it to its home first): on a real cell an
+  /// operator pushes the cart there, so the base lands near X_WB, not on it. Scans taken after
+  /// it report their scanner poses through the base pose returned. An executor that cannot
+  /// move its base (the default) returns !moved with a message saying so.
+  virtual RelocationResult relocate(const Pose& X_WB) {
+    RelocationResult out;
+    out.reported_rad = reported_configuration();
+    out.message = "this executor cannot move the arm's base";
+    return out;
+  }
 };
 
 }  // namespace insitu

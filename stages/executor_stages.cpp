@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <utility>
 
 #include "kernels/joint_trajectory.h"
 #include "schemas/dataset.h"
@@ -47,6 +48,8 @@ void ScanStage::run(BufferStore& buffers) {
   if (!motion) throw std::runtime_error("no scan after a failed motion: " + motion.message);
   Scan& taken = buffers.get(buffer::kTaken);
   taken = executor_->scan(next_index_++);
+  if (moved_) taken.X_WS = X_correction_W_ * taken.X_WS;
+  taken.placement = std::exchange(placement_, std::nullopt);
   buffers.get(buffer::kScan) = as_recorded(taken, range_scale_m_);
 }
 

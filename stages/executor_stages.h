@@ -4,6 +4,7 @@
 /// the range image where the arm then stands. Both drive an Executor (stages/executor.h): the
 /// simulator or a real arm's driver.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -73,9 +74,20 @@ class ScanStage final : public Stage {
   }
   bool should_run(const BufferStore& buffers) const override;
   void run(BufferStore& buffers) override;
+  /// After the arm's base moved: every scan's reported pose is taken as X_correction_W times
+  /// what the executor reports (the station's registration, ScanLoop::set_station()), and the
+  /// next scan alone carries `placement` (Scan::placement; nullopt: none).
+  void set_station(const Pose& X_correction_W, std::optional<BasePlacement> placement) {
+    X_correction_W_ = X_correction_W;
+    moved_ = true;
+    placement_ = std::move(placement);
+  }
 
  private:
   Executor* executor_;
+  Pose X_correction_W_ = Pose::Identity();
+  bool moved_ = false;  // the base was moved: X_correction_W_ applies
+  std::optional<BasePlacement> placement_;
   int next_index_;
   double tolerance_rad_;
   double range_scale_m_;

@@ -96,7 +96,8 @@ struct IntegrateStats {
 /// The stage keeps a hash of the model's cells between runs; if the model's size is not what the
 /// stage left it at (another writer, or a new model), it re-indexes the model first.
 /// Points and normals are computed in parallel per row, the merge runs serially in pixel order:
-/// the same scans give the same model at any parallelism.threads.
+/// the same scans give the same model at any parallelism.threads. A scan whose registration
+/// refused it (ScanRegistration::refused) is not integrated.
 class IntegrateStage : public Stage {
  public:
   /// `scanner` gives the ray model (fov, width, height); `object_bbox` the world box (metres)

@@ -81,7 +81,10 @@ class MapUpdateStage : public Stage {
     return buffer_names(buffer::kScan, registration_buffer_);
   }
   std::vector<std::string> writes() const override { return buffer_names(buffer::kMap); }
+  /// Maps the scan, unless its registration refused it (ScanRegistration::refused).
   void run(BufferStore& buffers) override;
+  /// The arm's base moved to another station (world pose; the body filter's).
+  void set_robot_base(const Pose& X_WB) { robot_.X_WB = X_WB; }
 
   /// The update itself, with the robot's body given directly (world frame; may be empty).
   /// @throws std::invalid_argument if the image's range_m does not have width * height entries.

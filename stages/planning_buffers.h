@@ -56,6 +56,20 @@ struct ViewConfigSet {
   std::size_t views_examined = 0;  ///< candidates whose configurations are listed
 };
 
+/// How many of a ViewConfigSet's configurations have each status against the map.
+struct ConfigStatusCounts {
+  std::size_t free = 0, unknown = 0, in_collision = 0;
+};
+inline ConfigStatusCounts count_statuses(const ViewConfigSet& set) {
+  ConfigStatusCounts n;
+  for (const ViewConfig& c : set.configs) {
+    n.free += c.check.status == ConfigStatus::kFree ? 1 : 0;
+    n.unknown += c.check.status == ConfigStatus::kUnknown ? 1 : 0;
+    n.in_collision += c.check.status == ConfigStatus::kCollision ? 1 : 0;
+  }
+  return n;
+}
+
 /// Where the robot is: its reported joint angles and the roadmap node it stands on (the goal
 /// of the path it last executed; -1 before the roadmap exists or after a failed motion).
 struct RobotState {

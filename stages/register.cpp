@@ -10,11 +10,13 @@
 #include <ceres/manifold.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
+
 #include <Eigen/Eigenvalues>
 
 #include "kernels/normals.h"
 #include "kernels/parallel.h"
 #include "schemas/scan.h"
+#include "stages/station_registration.h"
 
 namespace insitu {
 
@@ -111,6 +113,7 @@ const char* to_string(RegisterStatus status) {
     case RegisterStatus::kNotConverged: return "not_converged";
     case RegisterStatus::kImplausible: return "implausible";
     case RegisterStatus::kDegenerate: return "degenerate";
+    case RegisterStatus::kRefused: return "refused";
   }
   return "unknown";
 }
@@ -369,8 +372,9 @@ RegisterResult PointToPlaneRegistration::align(const Eigen::Matrix3Xf& source_W,
   return result;
 }
 
-RegisterStage::RegisterStage(const RegisterConfig& config, RegisterStageBuffers buffers)
-    : names_(std::move(buffers)), registration_(config) {}
+RegisterStage::RegisterStage(const RegisterConfig& config, RegisterStageBuffers buffers,
+                             Parallelism parallelism)
+    : names_(std::move(buffers)), registration_(config), parallelism_(parallelism) {}
 
 std::vector<std::string> RegisterStage::reads() const {
   return buffer_names(names_.scan, names_.scan_points, names_.model);
@@ -378,6 +382,59 @@ std::vector<std::string> RegisterStage::reads() const {
 
 std::vector<std::string> RegisterStage::writes() const {
   return buffer_names(names_.registration, names_.registered_points);
+}
+
+void RegisterStage::place_station_scan(const Scan& scan, const PointSet& points,
+                                       const PointSet& model, ScanRegistration* out) {
+  const BasePlacement& placed = *scan.placement;
+  StationSearch& search = out->station.emplace();
+  if (model.empty()) {
+    // Nothing to register to: the scan cannot be placed in the model's frame.
+    out->result.status = RegisterStatus::kRefused;
+    out->refused = true;
+    search.detail = "the model is empty";
+    return;
+  }
+  // The station's earlier scans that were refused share this one's placement error: their
+  // points join the search (one rigid cloud), so a second view can fix what the first left
+  // free.
+  if (placed.station != station_pending_) {
+    station_pending_ = placed.station;
+    station_xyz_.resize(3, 0);
+    station_normals_.resize(3, 0);
+    station_normals_ok_ = true;
+  }
+  const Eigen::Index before = station_xyz_.cols();
+  station_xyz_.conservativeResize(3, before + points.xyz().cols());
+  station_xyz_.rightCols(points.xyz().cols()) = points.xyz();
+  station_normals_ok_ = station_normals_ok_ && points.has_normals();
+  if (station_normals_ok_) {
+    station_normals_.conservativeResize(3, before + points.normals().cols());
+    station_normals_.rightCols(points.normals().cols()) = points.normals();
+  }
+  StationRegistrationConfig config;
+  config.max_offset_m = placed.error_m;
+  config.max_yaw_deg = rad_to_deg(placed.error_rad);
+  const StationRegistrationResult found = register_station_scan(
+      model, station_xyz_, station_normals_ok_ ? &station_normals_ : nullptr,
+      scan.X_WS.translation(), placed.X_WB, config, registration_.config(), parallelism_);
+  if (found.accepted) station_pending_ = 0;
+
+  out->result = found.icp;
+  search.accepted = found.accepted;
+  search.detail = found.detail;
+  search.starts = found.starts;
+  search.converged = found.converged;
+  search.base_offset_m = found.base_offset_m;
+  search.base_yaw_rad = deg_to_rad(found.base_yaw_deg);
+  if (found.accepted) {
+    out->result.status = RegisterStatus::kConverged;
+    out->result.X_correction_W = found.X_correction_W;
+  } else {
+    out->result.status = RegisterStatus::kRefused;
+    out->result.X_correction_W = Pose::Identity();
+    out->refused = true;
+  }
 }
 
 void RegisterStage::run(BufferStore& buffers) {
@@ -388,7 +445,11 @@ void RegisterStage::run(BufferStore& buffers) {
   PointSet& moved = buffers.get(names_.registered_points);
 
   out.result = RegisterResult{};
-  if (!model.empty()) {
+  out.refused = false;
+  out.station.reset();
+  if (scan.placement) {
+    place_station_scan(scan, points, model, &out);
+  } else if (!model.empty()) {
     registration_.set_target(model);
     out.result = registration_.align(points.xyz(), points.has_normals() ? &points.normals() : nullptr,
                                      scan.X_WS.translation());
@@ -396,6 +457,7 @@ void RegisterStage::run(BufferStore& buffers) {
   const Pose& X = out.result.X_correction_W;  // identity unless converged
   out.X_WS = X * scan.X_WS;
   moved = points;
+  if (out.refused) moved = PointSet(0, points.has_normals());
   const Eigen::Matrix3f R = X.linear().cast<float>();
   const Eigen::Vector3f t = X.translation().cast<float>();
   moved.mutable_xyz() = (R * moved.xyz()).colwise() + t;

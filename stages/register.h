@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 
 #include "kernels/icp.h"
 #include "kernels/kdtree.h"
+#include "kernels/parallel.h"
 #include "schemas/point_set.h"
 #include "schemas/pose.h"
 #include "stages/buffer_keys.h"
@@ -84,6 +86,9 @@ enum class RegisterStatus {
   kNotConverged,      ///< no convergence in max_iterations: kept
   kImplausible,       ///< a correction beyond max_correction_m / max_correction_deg: kept
   kDegenerate,        ///< the geometry does not constrain all six degrees of freedom: kept
+  /// The first scan at a new base station that the search over the cart's placement could
+  /// not place (stages/station_registration.h): the scan is not integrated, nor mapped.
+  kRefused,
 };
 
 const char* to_string(RegisterStatus status);
@@ -158,29 +163,57 @@ struct RegisterStageBuffers {
   BufferKey<PointSet> registered_points = buffer::kRegisteredPoints;
 };
 
+/// What the search over a new station's placement found (stages/station_registration.h).
+struct StationSearch {
+  bool accepted = false;
+  std::string detail;         ///< what was found, or why it was refused
+  int starts = 0;             ///< starting corrections tried
+  int converged = 0;          ///< of them, refinements that converged within the bound
+  double base_offset_m = 0;   ///< the base's placement error found, in its floor plane
+  double base_yaw_rad = 0;    ///< and about its vertical axis
+};
+
 /// What RegisterStage writes: the result and the scanner pose to use from now on.
 struct ScanRegistration {
   RegisterResult result;
   Pose X_WS = Pose::Identity();  ///< X_correction_W * reported X_WS (the reported pose if not converged)
+  /// The scan must not reach the map, the model or the targets (RegisterStatus::kRefused).
+  bool refused = false;
+  /// Set for a scan with a Scan::placement (the first at a new base station).
+  std::optional<StationSearch> station;
 };
 
 /// Stage "register": aligns the new scan's object points to the model before they are
-/// integrated and before the map is updated with the scan's pose.
+/// integrated and before the map is updated with the scan's pose. The first scan at a new base
+/// station (Scan::placement) is placed by register_station_scan() instead, over the cart's
+/// placement bound; a scan it cannot place is refused (ScanRegistration::refused). The next
+/// scan of the same station is placed with the refused ones' points beside its own (they share
+/// the base's placement error), until one is accepted.
 ///   reads:  buffers.scan (Scan), buffers.scan_points (PointSet, W), buffers.model (PointSet, W,
 ///           with normals; an empty model gives kTooLittleOverlap)
 ///   writes: buffers.registration (ScanRegistration), buffers.registered_points (PointSet)
 /// Rebuilds the model's kd-tree each run (the model changes between scans).
 class RegisterStage : public Stage {
  public:
-  explicit RegisterStage(const RegisterConfig& config = {}, RegisterStageBuffers buffers = {});
+  /// `parallelism`: the station search's (register_station_scan()).
+  explicit RegisterStage(const RegisterConfig& config = {}, RegisterStageBuffers buffers = {},
+                         Parallelism parallelism = {});
   std::string name() const override { return stage_name::kRegister; }
   std::vector<std::string> reads() const override;
   std::vector<std::string> writes() const override;
   void run(BufferStore& buffers) override;
 
  private:
+  void place_station_scan(const Scan& scan, const PointSet& points, const PointSet& model,
+                          ScanRegistration* out);
+
   RegisterStageBuffers names_;
   PointToPlaneRegistration registration_;
+  Parallelism parallelism_;
+  // The points (and normals) of the scans of station station_pending_ so far, all refused.
+  int station_pending_ = 0;
+  Eigen::Matrix3Xf station_xyz_, station_normals_;
+  bool station_normals_ok_ = true;
 };
 
 }  // namespace insitu

@@ -193,7 +193,8 @@ struct TargetStats {
 /// voxels). Step 3's test at pixel resolution against the kept scans is the
 /// exact form of that check.
 ///
-/// Deterministic: the same scans give the same targets at any parallelism.threads.
+/// Deterministic: the same scans give the same targets at any parallelism.threads. A scan whose
+/// registration refused it (ScanRegistration::refused) leaves the targets as they were.
 class TargetStage : public Stage {
  public:
   /// `scanner` gives the ray model, range limits, noise and breakdown angle; `object_bbox` the

@@ -48,7 +48,8 @@ SimExecutor::SimExecutor(const Scene& scene, std::uint64_t seed, SimExecutorConf
       scanner_(scene_.scanner, world_),
       clearance_(scene_),
       rng_(seed),
-      true_rad_(scene_.robot.home_rad) {
+      true_rad_(scene_.robot.home_rad),
+      reported_X_WB_(scene_.robot.X_WB) {
   const std::string file = scene_.file.string();
   int bad = -1;
   if (!within_limits(scene_.robot, true_rad_, &bad)) {
@@ -157,9 +158,46 @@ Scan SimExecutor::scan(int index) {
   scan.index = index;
   scanner_.scan(scanner_pose(true_rad_), scan_seed(seed_, index), &scan.image);
   scan.joint_rad = reported_rad_;
-  scan.X_WS = scanner_pose(reported_rad_);
+  scan.X_WS = reported_X_WB_ * forward_kinematics(scene_.robot, reported_rad_) *
+              scene_.scanner.X_FS;
   scan.duration_s = scene_.scanner.scan_time_s;
   return scan;
+}
+
+RelocationResult SimExecutor::relocate(const Pose& X_WB) {
+  const BaseStations& stations = scene_.robot.stations;
+  std::mt19937_64 placement(scan_seed(seed_ ^ 0x5157A71045ull, relocations_++));
+  std::uniform_real_distribution<double> offset(-stations.placement_error_m,
+                                                stations.placement_error_m);
+  std::uniform_real_distribution<double> turn(-stations.placement_error_rad,
+                                              stations.placement_error_rad);
+  Pose E = Pose::Identity();
+  E.translation() = Eigen::Vector3d(offset(placement), offset(placement), 0.0);
+  E.linear() = Eigen::AngleAxisd(turn(placement), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+
+  Scene moved = scene_;
+  moved.robot.X_WB = X_WB * E;
+  TrueClearance there(moved);
+  RelocationResult out;
+  out.duration_s = stations.relocation_time_s;
+  const double d = there.min_distance_m(true_rad_);
+  ++safety_.checked_configurations;
+  safety_.min_clearance_m = std::min(safety_.min_clearance_m, d);
+  if (d <= 0.0) {
+    ++safety_.collisions;
+    out.reported_rad = reported_rad_;
+    out.X_WB = reported_X_WB_;
+    out.message = "the arm at that base touches the scene; the cart was not put there";
+    return out;
+  }
+  scene_ = std::move(moved);
+  clearance_ = std::move(there);
+  reported_X_WB_ = X_WB;
+  come_to_rest();
+  out.moved = true;
+  out.X_WB = X_WB;
+  out.reported_rad = reported_rad_;
+  return out;
 }
 
 }  // namespace insitu

@@ -59,13 +59,25 @@ class SimExecutor final : public Executor {
   JointVector reported_configuration() override { return reported_rad_; }
   MotionResult move(const JointTrajectory& trajectory) override;
   Scan scan(int index) override;
+  /// The cart pushed by hand: the base lands at X_WB * E, E a turn about the base's z axis by
+  /// U(-e_rad, e_rad) and an offset U(-e_m, e_m) along each of its x and y axes (the scene's
+  /// stations.placement_error_*), drawn from a stream of the seed and the number of earlier
+  /// relocations; the arm keeps its true configuration and comes to rest again. Reports X_WB
+  /// (what the operator meant), and scans from then on report their poses through it. The arm
+  /// at its new place is checked against the true scene like every motion: where it would touch
+  /// it, the cart is not put there (a collision is counted; the base stays).
+  RelocationResult relocate(const Pose& X_WB) override;
 
   const SimSafety& safety() const { return safety_; }
   const JointVector& true_configuration() const { return true_rad_; }
   const World& world() const { return world_; }
   const TrueClearance& clearance() const { return clearance_; }
-  /// The scanner pose in the world at joint angles q (no noise).
+  /// The scanner pose in the world at joint angles q (no noise), through the true base.
   Pose scanner_pose(const JointVector& q_rad) const;
+  /// Where the base truly stands, and where the executor reports it (the two differ after a
+  /// relocation by the placement error).
+  const Pose& true_base() const { return scene_.robot.X_WB; }
+  const Pose& reported_base() const { return reported_X_WB_; }
 
  private:
   void come_to_rest();
@@ -81,6 +93,8 @@ class SimExecutor final : public Executor {
   JointVector true_rad_{};
   JointVector reported_rad_{};
   SimSafety safety_;
+  Pose reported_X_WB_ = Pose::Identity();
+  int relocations_ = 0;
 };
 
 }  // namespace insitu

@@ -27,7 +27,9 @@
 #include "pipeline/sim/sim_executor.h"
 #include "schemas/dataset.h"
 #include "schemas/error.h"
+#include "kernels/ur_kinematics.h"
 #include "schemas/png_io.h"
+#include "schemas/pose_json.h"
 #include "schemas/scene.h"
 #include "tests/support/run_insitu.h"
 
@@ -193,8 +195,10 @@ TEST_F(ExternalExecutorTest, SimDriverMatchesTheInProcessSimulator) {
     ExternalExecutor external(command, scene_.scanner, quick(60.0));
     SimExecutor in_process(scene_, kSeed);
 
-    // hello: the reported start configuration.
+    // hello: the reported start configuration; the mug scene has no robot.stations.
     expect_same_joints(external.reported_configuration(), through_wire(in_process.reported_configuration()));
+    EXPECT_TRUE(external.timed_moves());
+    EXPECT_FALSE(external.relocates());
 
     expect_same_scan(external.scan(0), in_process.scan(0));
     EXPECT_TRUE(fs::is_regular_file(scan_dir / "0000.png"));
@@ -354,6 +358,220 @@ TEST_F(ExternalExecutorTest, ADriverWithTimedMovesGetsTheTimesOfTheWaypoints) {
   const MotionResult moved = external.move(timed(short_path(external.reported_configuration())));
   EXPECT_TRUE(moved) << moved.message;
   EXPECT_EQ(moved.duration_s, 2.5);
+}
+
+// A driver that logs every request line to `log` and answers hello with `hello_extra` added,
+// then each further request (but bye) with the next of `answers`, then bye with {"ok": true}.
+std::string logging_driver_body(const fs::path& log, const std::string& hello_extra,
+                                const std::vector<std::string>& answers) {
+  std::string body =
+      "read -r request\necho \"$request\" >> " + shell_quote(log.string()) + "\n"
+      "echo '{\"ok\": true, \"protocol\": 1, \"joint_deg\": [0, -90, 90, -90, -90, 0]" +
+      hello_extra + "}'\n";
+  for (const std::string& answer : answers) {
+    body += "read -r request\necho \"$request\" >> " + shell_quote(log.string()) + "\n" +
+            "echo '" + answer + "'\n";
+  }
+  body += "read -r request\necho \"$request\" >> " + shell_quote(log.string()) + "\n" +
+          "echo '{\"ok\": true}'\n";
+  return body;
+}
+
+std::vector<nlohmann::json> logged_requests(const fs::path& log) {
+  std::vector<nlohmann::json> out;
+  std::ifstream in(log);
+  for (std::string line; std::getline(in, line);) out.push_back(nlohmann::json::parse(line));
+  return out;
+}
+
+// A driver written before relocation: its hello says nothing of it, and it is never asked.
+TEST_F(ExternalExecutorTest, ADriverWithoutRelocatesIsNeverAskedToMoveItsBase) {
+  const fs::path log = dir_ / "requests.txt";
+  {
+    ExternalExecutor external(driver("old.sh", logging_driver_body(log, "", {})), scene_.scanner,
+                              quick());
+    EXPECT_FALSE(external.relocates());
+    Pose X_WB = Pose::Identity();
+    X_WB.translation() = Eigen::Vector3d(0.0, 0.3, 0.0);
+    const RelocationResult stayed = external.relocate(X_WB);
+    EXPECT_FALSE(stayed);
+    EXPECT_EQ(stayed.message,
+              "the driver cannot move the arm's base (its hello did not say relocates)");
+    expect_same_joints(stayed.reported_rad, external.reported_configuration());
+    EXPECT_EQ(stayed.duration_s, 0.0);
+  }
+  const std::vector<nlohmann::json> requests = logged_requests(log);
+  ASSERT_EQ(requests.size(), 2u);
+  EXPECT_EQ(requests[0]["op"], "hello");
+  EXPECT_EQ(requests[1], nlohmann::json({{"op", "bye"}}));
+  EXPECT_TRUE(no_children());
+}
+
+// A driver that says relocates gets one request per relocate() with the base pose exactly as
+// insitu holds it (round-trip doubles), and its answer is the result.
+TEST_F(ExternalExecutorTest, ADriverWithRelocatesGetsTheBasePoseAndItsAnswerIsTheResult) {
+  const fs::path log = dir_ / "requests.txt";
+  const std::string moved =
+      "{\"ok\": true, \"moved\": true, \"base\": {\"xyz\": [0.02, 0.31, -0.001], "
+      "\"quat_wxyz\": [0.9659258262890683, 0, 0, -0.25881904510252074]}, "
+      "\"joint_deg\": [1, -91, 92, -93, -94, 5], \"duration_s\": 95.5}";
+  const std::string refused =
+      "{\"ok\": true, \"moved\": false, \"base\": {\"xyz\": [0.02, 0.31, -0.001], "
+      "\"quat_wxyz\": [0.9659258262890683, 0, 0, -0.25881904510252074]}, "
+      "\"joint_deg\": [1, -91, 92, -93, -94, 6]}";
+  Pose X_WB = Pose::Identity();
+  X_WB.linear() = Eigen::AngleAxisd(deg_to_rad(-30.0), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  X_WB.translation() = Eigen::Vector3d(0.1, 0.3, 0.0);
+  RelocationResult first, second;
+  {
+    ExternalExecutor external(
+        driver("relocates.sh", logging_driver_body(log, ", \"relocates\": true", {moved, refused})),
+        scene_.scanner, quick());
+    EXPECT_TRUE(external.relocates());
+    EXPECT_FALSE(external.timed_moves());
+    first = external.relocate(X_WB);
+    expect_same_joints(external.reported_configuration(), first.reported_rad);
+    second = external.relocate(X_WB);
+    expect_same_joints(external.reported_configuration(), second.reported_rad);
+  }
+  const std::vector<nlohmann::json> requests = logged_requests(log);
+  ASSERT_EQ(requests.size(), 4u) << "hello, one relocate per call, bye";
+  for (int i : {1, 2}) {
+    const nlohmann::json& request = requests[static_cast<std::size_t>(i)];
+    EXPECT_NO_THROW(validate_protocol_message(request, "relocate_request", "request")) << request;
+    EXPECT_EQ(request,
+              nlohmann::json({{"op", "relocate"}, {"base", pose_to_json_quat_wxyz(X_WB)}}));
+    const std::array<double, 4> q = quat_wxyz(X_WB);
+    for (int k = 0; k < 4; ++k) EXPECT_EQ(request["base"]["quat_wxyz"][k].get<double>(), q[k]);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_EQ(request["base"]["xyz"][k].get<double>(), X_WB.translation()[k]);
+  }
+  EXPECT_EQ(requests[3], nlohmann::json({{"op", "bye"}}));
+
+  EXPECT_TRUE(first) << first.message;
+  EXPECT_EQ(first.message, "");
+  const Pose X_WB_answered = pose_from_xyz_quat_wxyz(
+      {0.02, 0.31, -0.001}, {0.9659258262890683, 0, 0, -0.25881904510252074});
+  EXPECT_TRUE(first.X_WB.matrix() == X_WB_answered.matrix()) << first.X_WB.matrix();
+  expect_same_joints(first.reported_rad, JointVector{deg_to_rad(1.0), deg_to_rad(-91.0),
+                                                     deg_to_rad(92.0), deg_to_rad(-93.0),
+                                                     deg_to_rad(-94.0), deg_to_rad(5.0)});
+  EXPECT_EQ(first.duration_s, 95.5);
+  // Not moved is an outcome, not an error; without a message or duration_s the result says so.
+  EXPECT_FALSE(second);
+  EXPECT_EQ(second.message, "the driver reports that the base was not moved");
+  EXPECT_EQ(second.duration_s, 0.0);
+  EXPECT_TRUE(second.X_WB.matrix() == X_WB_answered.matrix());
+  EXPECT_EQ(second.reported_rad[5], deg_to_rad(6.0));
+  EXPECT_TRUE(no_children());
+}
+
+TEST_F(ExternalExecutorTest, AMalformedOrFailedRelocateResponseIsAnExecutorError) {
+  const std::string hello =
+      "read request\n"
+      "echo '{\"ok\": true, \"protocol\": 1, \"joint_deg\": [0, -90, 90, -90, -90, 0], "
+      "\"relocates\": true}'\n";
+  auto relocate_answering = [&](const std::string& name, const std::string& answer,
+                                ExecutorError::Reason reason) {
+    const std::string command =
+        driver(name, hello + "read request\necho '" + answer + "'\nsleep 30\n");
+    ExternalExecutor external(command, scene_.scanner, quick());
+    return executor_error(reason, [&] { external.relocate(Pose::Identity()); });
+  };
+  EXPECT_THAT(relocate_answering("no_base.sh",
+                                 "{\"ok\": true, \"moved\": true, "
+                                 "\"joint_deg\": [0, -90, 90, -90, -90, 0]}",
+                                 ExecutorError::Reason::kMalformed),
+              HasSubstr("malformed response to 'relocate': /base: missing required key \"base\""));
+  EXPECT_TRUE(no_children());
+  EXPECT_THAT(relocate_answering("not_unit.sh",
+                                 "{\"ok\": true, \"moved\": true, \"base\": {\"xyz\": [0, 0, 0], "
+                                 "\"quat_wxyz\": [2, 0, 0, 0]}, "
+                                 "\"joint_deg\": [0, -90, 90, -90, -90, 0]}",
+                                 ExecutorError::Reason::kMalformed),
+              HasSubstr("malformed response to 'relocate': /base/quat_wxyz: quaternion norm is "
+                        "2.000000, expected 1"));
+  EXPECT_TRUE(no_children());
+  EXPECT_THAT(relocate_answering("five_joints.sh",
+                                 "{\"ok\": true, \"moved\": false, \"base\": {\"xyz\": [0, 0, 0], "
+                                 "\"quat_wxyz\": [1, 0, 0, 0]}, "
+                                 "\"joint_deg\": [0, -90, 90, -90, -90]}",
+                                 ExecutorError::Reason::kMalformed),
+              HasSubstr("malformed response to 'relocate': /joint_deg: expected exactly 6 items"));
+  EXPECT_TRUE(no_children());
+  EXPECT_THAT(relocate_answering("fails.sh", "{\"ok\": false, \"error\": \"cart brake stuck\"}",
+                                 ExecutorError::Reason::kDriverFailure),
+              ContainsRegex("failed 'relocate': cart brake stuck$"));
+  EXPECT_TRUE(no_children());
+
+  const std::string command = driver("fine.sh", hello + "sleep 30\n");
+  ExternalExecutor external(command, scene_.scanner, quick());
+  Pose nan_base = Pose::Identity();
+  nan_base.translation().x() = std::nan("");
+  EXPECT_THROW(external.relocate(nan_base), std::invalid_argument);
+}
+
+// The mug scene with one base station 0.3 m aside, turned towards the mug, written to `dir`
+// (the mesh named by its absolute path, so that the scene may live anywhere).
+fs::path mug_scene_with_a_station(const fs::path& dir) {
+  nlohmann::json scene = nlohmann::json::parse(std::ifstream(kMugScene));
+  nlohmann::json& mesh = scene["objects"][0]["mesh"];
+  mesh["file"] =
+      (kMugScene.parent_path() / mesh["file"].get<std::string>()).lexically_normal().string();
+  scene["robot"]["stations"] = {
+      {"bases", {{{"xyz", {0.0, 0.3, 0.0}}, {"rpy_deg", {0.0, 0.0, -30.0}}}}}};
+  const fs::path file = dir / "mug_stations.json";
+  std::ofstream(file) << scene.dump(2);
+  return file;
+}
+
+// Through sim-driver a relocation is what the in-process simulator's is, and the scans after it
+// report their scanner poses through the base the driver answered.
+TEST_F(ExternalExecutorTest, SimDriverWithStationsRelocatesAndScansThroughTheNewBase) {
+  const fs::path scene_file = mug_scene_with_a_station(dir_);
+  const Scene scene = load_scene(scene_file);
+  ASSERT_EQ(scene.robot.stations.X_WB.size(), 1u);
+  const Pose& X_WB_station = scene.robot.stations.X_WB[0];
+  {
+    const std::string command = std::string(INSITU_BINARY) + " sim-driver " +
+                                shell_quote(scene_file.string()) + " --seed " +
+                                std::to_string(kSeed) + " --scan-dir " +
+                                shell_quote((dir_ / "scans").string());
+    ExternalExecutor external(command, scene.scanner, quick(60.0));
+    SimExecutor in_process(scene, kSeed);
+    EXPECT_TRUE(external.relocates());
+
+    expect_same_scan(external.scan(0), in_process.scan(0));
+
+    // The driver relocates to the pose as it arrives through the wire; so does the reference.
+    const Pose X_WB_through_wire = pose_from_json_quat_wxyz(
+        nlohmann::json::parse(pose_to_json_quat_wxyz(X_WB_station).dump()), "", "");
+    const RelocationResult moved = external.relocate(X_WB_station);
+    const RelocationResult reference = in_process.relocate(X_WB_through_wire);
+    ASSERT_TRUE(reference) << reference.message;
+    ASSERT_TRUE(moved) << moved.message;
+    EXPECT_TRUE(moved.X_WB.matrix() == pose_through_wire(reference.X_WB).matrix())
+        << moved.X_WB.matrix();
+    EXPECT_TRUE(moved.X_WB.isApprox(X_WB_station, 1e-12));
+    expect_same_joints(moved.reported_rad, through_wire(reference.reported_rad));
+    expect_same_joints(external.reported_configuration(), moved.reported_rad);
+    EXPECT_EQ(moved.duration_s, scene.robot.stations.relocation_time_s);
+    EXPECT_FALSE(in_process.true_base().isApprox(in_process.reported_base(), 1e-9))
+        << "the simulated cart lands off the station";
+
+    const Scan after = external.scan(1);
+    expect_same_scan(after, in_process.scan(1));
+    // Through the answered base, not the scene's original one (0.3 m away).
+    const Pose X_WS_through_base =
+        moved.X_WB * forward_kinematics(scene.robot, after.joint_rad) * scene.scanner.X_FS;
+    constexpr double kWireToleranceM = 1e-12;  // the pose's decimal round trips
+    EXPECT_LT((after.X_WS.matrix() - X_WS_through_base.matrix()).cwiseAbs().maxCoeff(),
+              kWireToleranceM);
+    const Pose X_WS_original_base =
+        scene.robot.X_WB * forward_kinematics(scene.robot, after.joint_rad) * scene.scanner.X_FS;
+    EXPECT_GT((after.X_WS.translation() - X_WS_original_base.translation()).norm(), 0.1);
+  }
+  EXPECT_TRUE(no_children());
 }
 
 TEST_F(ExternalExecutorTest, DriverThatAnswersGarbage) {
@@ -526,6 +744,18 @@ TEST(ExecutorProtocolSchema, AcceptsTheDocumentedMessagesAndRejectsOthers) {
                       "scanner_pose": {"xyz": [0, 0, 0], "quat_wxyz": [1, 0, 0, 0]}})"),
       "scan_response", "m"));
   EXPECT_NO_THROW(validate_protocol_message(json::parse(R"({"ok": false, "error": "e"})"), "error_response", "m"));
+  EXPECT_NO_THROW(validate_protocol_message(
+      json::parse(
+          R"({"ok": true, "protocol": 1, "joint_deg": [1, 2, 3, 4, 5, 6], "relocates": true})"),
+      "hello_response", "m"));
+  EXPECT_NO_THROW(validate_protocol_message(
+      json::parse(R"({"op": "relocate", "base": {"xyz": [0, 0.3, 0], "quat_wxyz": [1, 0, 0, 0]}})"),
+      "relocate_request", "m"));
+  EXPECT_NO_THROW(validate_protocol_message(
+      json::parse(R"({"ok": true, "moved": false,
+                      "base": {"xyz": [0, 0, 0], "quat_wxyz": [1, 0, 0, 0]},
+                      "joint_deg": [1, 2, 3, 4, 5, 6], "duration_s": 0, "message": "declined"})"),
+      "relocate_response", "m"));
 
   auto violation = [](const char* text, const char* definition) -> std::string {
     try {
@@ -549,6 +779,17 @@ TEST(ExecutorProtocolSchema, AcceptsTheDocumentedMessagesAndRejectsOthers) {
                       "scan_response"),
             "m: /range_scale_m: must be greater than 0, got 0");
   EXPECT_EQ(violation(R"({"ok": "yes"})", "bye_response"), "m: /ok: expected boolean, got string \"yes\"");
+  EXPECT_EQ(violation(R"({"op": "relocate", "base": {"xyz": [0, 0, 0]}})", "relocate_request"),
+            "m: /base/quat_wxyz: missing required key \"quat_wxyz\"");
+  EXPECT_EQ(violation(R"({"ok": true, "base": {"xyz": [0, 0, 0], "quat_wxyz": [1, 0, 0, 0]},
+                          "joint_deg": [1, 2, 3, 4, 5, 6]})",
+                      "relocate_response"),
+            "m: /moved: missing required key \"moved\"");
+  EXPECT_EQ(violation(R"({"ok": true, "moved": true,
+                          "base": {"xyz": [0, 0, 0], "quat_wxyz": [1, 0, 0, 0]},
+                          "joint_deg": [1, 2, 3, 4, 5, 6], "duration_s": -1})",
+                      "relocate_response"),
+            "m: /duration_s: must be at least 0, got -1");
   EXPECT_THROW(validate_protocol_message(json::object(), "fly_request", "m"), std::invalid_argument);
 }
 
@@ -562,6 +803,8 @@ TEST_F(ExternalExecutorTest, SimDriverAnswersBadRequestsAndEndsAtBye) {
   const fs::path requests = dir_ / "requests.txt";
   std::ofstream(requests) << "{\"op\": \"scan\", \"index\": 0}\n{\"op\": \"hello\", \"protocol\": 1}\n"
                              "not json\n{\"op\": \"fly\"}\n{\"op\": \"move\", \"path_deg\": [[1, 2]]}\n"
+                             "{\"op\": \"relocate\", \"base\": {\"xyz\": [0, 0, 0], "
+                             "\"quat_wxyz\": [1, 0, 0, 0]}}\n"
                              "{\"op\": \"bye\"}\n{\"op\": \"hello\", \"protocol\": 1}\n";
   const testing::Outcome outcome = testing::run_insitu("sim-driver " + shell_quote(kMugScene.string()) + " < " +
                                                        shell_quote(requests.string()));
@@ -569,7 +812,7 @@ TEST_F(ExternalExecutorTest, SimDriverAnswersBadRequestsAndEndsAtBye) {
   std::istringstream lines(outcome.output);
   std::vector<nlohmann::json> responses;
   for (std::string line; std::getline(lines, line);) responses.push_back(nlohmann::json::parse(line));
-  ASSERT_EQ(responses.size(), 6u) << outcome.output << "(nothing is answered after bye)";
+  ASSERT_EQ(responses.size(), 7u) << outcome.output << "(nothing is answered after bye)";
   EXPECT_EQ(responses[0]["ok"], false);
   EXPECT_THAT(responses[0]["error"].get<std::string>(), HasSubstr("the first request must be hello"));
   EXPECT_EQ(responses[1]["ok"], true);
@@ -577,7 +820,11 @@ TEST_F(ExternalExecutorTest, SimDriverAnswersBadRequestsAndEndsAtBye) {
   EXPECT_THAT(responses[2]["error"].get<std::string>(), HasSubstr("request: line 1, column 2: syntax error"));
   EXPECT_THAT(responses[3]["error"].get<std::string>(), HasSubstr("unknown op \"fly\""));
   EXPECT_THAT(responses[4]["error"].get<std::string>(), HasSubstr("/path_deg/0: expected exactly 6 items, got 2"));
-  EXPECT_EQ(responses[5], nlohmann::json({{"ok", true}}));
+  EXPECT_FALSE(responses[1].contains("relocates")) << "the mug scene has no robot.stations";
+  EXPECT_EQ(responses[5]["ok"], false);
+  EXPECT_THAT(responses[5]["error"].get<std::string>(),
+              HasSubstr("relocate: the scene has no robot.stations"));
+  EXPECT_EQ(responses[6], nlohmann::json({{"ok", true}}));
   EXPECT_TRUE(no_children());
 }
 

@@ -322,7 +322,7 @@ std::vector<SchemaCase> schema_cases() {
        "expected exactly 6 items, got 7"},
       {"dataset array length through $ref", dataset, kDataset, "/workspace/max", json::array({1}), "/workspace/max", "expected exactly 3 items, got 1"},
       {"protocol unknown key", protocol_schema("hello_response"), R"({"ok": true, "protocol": 1, "joint_deg": [0, 0, 0, 0, 0, 0]})",
-       "/joints", 0, "/joints", "unknown key \"joints\" (allowed: \"joint_deg\", \"ok\", \"protocol\", \"timed_moves\")"},
+       "/joints", 0, "/joints", "unknown key \"joints\" (allowed: \"joint_deg\", \"ok\", \"protocol\", \"relocates\", \"timed_moves\")"},
       {"protocol wrong type", protocol_schema("move_response"),
        R"({"ok": true, "reached": true, "joint_deg": [0, 0, 0, 0, 0, 0], "path_length_rad": 0})", "/reached", "yes", "/reached",
        "expected boolean, got string \"yes\""},

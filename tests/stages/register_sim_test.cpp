@@ -15,6 +15,7 @@
 #include "schemas/scene.h"
 #include "stages/register.h"
 #include "tests/support/analytic_scans.h"
+#include "tests/support/sim_views.h"
 
 namespace insitu {
 namespace {
@@ -22,33 +23,8 @@ namespace {
 constexpr double kMaxTranslationErrorM = 1e-3;  // 1 mm
 constexpr double kMaxRotationErrorDeg = 0.1;
 
-struct View {
-  Pose X_WS;
-  Eigen::Matrix3Xf p_W;  // object points (inside object_bbox) at the true pose
-};
-
-View take_view(const Scene& scene, const SimScanner& scanner, double azimuth_deg,
-               double elevation_deg, std::uint64_t seed) {
-  const Eigen::Vector3d c = scene.object_bbox.center();
-  const double distance_m = std::clamp(1.6 * scene.object_bbox.size().maxCoeff(), 0.4, 1.2);
-  const double az = deg_to_rad(azimuth_deg), el = deg_to_rad(elevation_deg);
-  View v;
-  v.X_WS = analytic::look_at(
-      c + distance_m * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)), c);
-  RangeImage image;
-  scanner.scan(v.X_WS, seed, &image);
-  std::vector<Eigen::Vector3f> pts;
-  for (int row = 0; row < image.height; ++row)
-    for (int col = 0; col < image.width; ++col) {
-      const float r = image.at(row, col);
-      if (!RangeImage::is_hit(r)) continue;
-      const Eigen::Vector3d p = v.X_WS * (r * pixel_ray_S(scene.scanner, row, col));
-      if (scene.object_bbox.contains(p)) pts.push_back(p.cast<float>());
-    }
-  v.p_W.resize(3, static_cast<Eigen::Index>(pts.size()));
-  for (std::size_t i = 0; i < pts.size(); ++i) v.p_W.col(static_cast<Eigen::Index>(i)) = pts[i];
-  return v;
-}
+using sim_views::take_view;
+using sim_views::View;
 
 Eigen::Matrix3Xf normals_of(const Eigen::Matrix3Xf& p, const Eigen::Vector3d& eye) {
   KdTree tree;
