@@ -47,7 +47,10 @@ class IterationGraph : public ::testing::Test {
   IterationGraph()
       : scene_(load_scene(fs::path(INSITU_DATASETS_DIR) / "scenes/mug.json")),
         executor_(scene_, 1),
-        dir_(fs::temp_directory_path() / "insitu_iteration_graph_test"),
+        // One directory per test: ctest runs this fixture's tests side by side.
+        dir_(fs::temp_directory_path() /
+             std::string("insitu_iteration_graph_")
+                 .append(::testing::UnitTest::GetInstance()->current_test_info()->name())),
         dataset_(fresh(dir_) / "dataset", scene_.scanner, scene_.workspace, scene_.object_bbox),
         loop_(scene_, executor_, dataset_, ScanLoopConfig{}, Parallelism{2}) {}
   ~IterationGraph() override { fs::remove_all(dir_); }
