@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/run_insitu.h"
+
 namespace insitu {
 namespace {
 
@@ -66,6 +68,12 @@ TEST(StationsRun, TheChairFromThreeStationsIsRegisteredAtEach) {
     EXPECT_EQ(dataset.at("scans").at(first).at("base_placement").at("station"),
               stations[k].at("station"));
   }
+  // The outputs a refactoring must not change: this bundled scene's committed digests at seed 1
+  // with the default options (scripts/output_digests.py).
+  const testing::Outcome digests =
+      testing::run_command("python3 " + std::string(INSITU_SOURCE_DIR) +
+                           "/scripts/output_digests.py --check-run chair_stations " + out.string());
+  EXPECT_EQ(digests.status, 0) << digests.output;
   fs::remove_all(out);
 }
 
