@@ -26,6 +26,10 @@ std::vector<JointVector> home_region_configs(const RobotConfig& robot, const Joi
   return out;
 }
 
+double home_region_margin(double margin_m, double resolution_m, double dense_cell_m) {
+  return margin_m + std::max(0.0, 0.5 * (dense_cell_m - resolution_m));
+}
+
 std::vector<std::array<Capsule, kNumArmCapsules>> base_region_bodies(const RobotConfig& robot,
                                                                      const Pose& X_FS,
                                                                      double upper_arm_m) {

@@ -24,6 +24,18 @@ namespace insitu {
 std::vector<JointVector> home_region_configs(const RobotConfig& robot, const JointVector& home_rad,
                                              double arm_rad, double wrist_rad);
 
+/// The margin with which each of home_region_configs()' bodies is freed, so that the region is
+/// the same at any map resolution. The grid's bodies leave gaps between them (two neighbouring
+/// samples of a wrist joint are 30 degrees apart, ~10 cm at the scanner): a configuration
+/// between samples bulges up to a few centimetres past their union. A voxel is freed when its
+/// cube meets a sample's inflated body, so the freed cubes bridge those gaps where the cubes
+/// are as large as `dense_cell_m` (the voxel size at which the grid is dense enough: its
+/// configurations are then free), and a finer map splits them and reopens the gaps, leaving
+/// the roadmap near home unknown (README "Map resolution"). Below that cell each body is freed
+/// with margin_m plus half the difference, so that the freed cubes reach about as far past the
+/// bodies as the coarse map's do; at dense_cell_m and coarser it is margin_m alone. Metres.
+double home_region_margin(double margin_m, double resolution_m, double dense_cell_m);
+
 /// The base region: the shoulder housing and the first `upper_arm_m` metres of the upper arm,
 /// swept over joint 1 at every 5 degrees of [0, 360) and over joint 2 at every 10 degrees of
 /// [-180, 180] within its limits, keeping only the poses that raise the upper arm from the

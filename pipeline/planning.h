@@ -54,6 +54,10 @@ struct PlanningConfig {
   /// (home_region_configs()).
   double home_region_arm_rad = deg_to_rad(15.0);
   double home_region_wrist_rad = deg_to_rad(90.0);
+  /// The voxel size, metres, at which the freed cubes of that grid's bodies bridge the gaps
+  /// between them; a finer map frees each body with a wider margin (home_region_margin(),
+  /// kernels/free_region.h), so that the region's configurations stay free.
+  double home_region_dense_cell_m = 0.02;
   /// How much of the upper arm base_region_bodies() sweeps, metres.
   double base_region_upper_arm_m = 0.2;
   /// Targets with this many attempts (TargetSet::attempts) no longer vote and no longer count

@@ -232,7 +232,8 @@ void ScanRun::assume_free_at(const Scene& scene, const JointVector& home_rad) {
       scene.robot, scene.scanner.X_FS,
       home_region_configs(scene.robot, home_rad, planning_config_.home_region_arm_rad,
                           planning_config_.home_region_wrist_rad),
-      planning_config_.margin_m);
+      home_region_margin(planning_config_.margin_m, scene.workspace.resolution_m,
+                         planning_config_.home_region_dense_cell_m));
   perception.assume_free(base_region_bodies(scene.robot, scene.scanner.X_FS,
                                             planning_config_.base_region_upper_arm_m),
                          planning_config_.margin_m);

@@ -1,14 +1,20 @@
 // The assumed initial free region: the grid of configurations around home, and the base
 // region's capsule sets, checked against their definitions (limits, half-widths, the raised
-// upper arm, its length) on the UR10e.
+// upper arm, its length) on the UR10e; and that the region's configurations come out free at
+// any map resolution (home_region_margin()), by the exact status check of kernels/arm_map_check.h.
 
 #include "kernels/free_region.h"
 
 #include <cmath>
+#include <random>
 #include <set>
 #include <vector>
 
 #include <gtest/gtest.h>
+
+#include "kernels/arm_map_check.h"
+#include "schemas/scanner_config.h"
+#include "schemas/voxel_grid.h"
 
 namespace insitu {
 namespace {
@@ -37,6 +43,48 @@ TEST(HomeRegion, GridAroundHomeInsideTheLimits) {
   EXPECT_EQ(*elbow.rbegin(), robot.joint_limits[2].hi_rad);
   EXPECT_EQ(home_region_configs(robot, home, 0.0, 0.0).size(), 1u);
   EXPECT_EQ(home_region_configs(robot, home, 0.0, 0.0).front(), home);
+}
+
+// The share of configurations drawn uniformly from the home box that are free once the grid's
+// bodies are freed, in a map that is otherwise unknown (the mug's workspace, the UR5e).
+double free_share_of_the_box(double resolution_m, double margin_m, double dense_cell_m) {
+  RobotConfig robot;
+  EXPECT_TRUE(robot_preset("ur5e", &robot));
+  const ScannerConfig scanner;
+  const double arm = deg_to_rad(15.0), wrist = deg_to_rad(90.0);
+  VoxelGrid map(Aabb{Eigen::Vector3d(-0.5, -0.9, -0.02), Eigen::Vector3d(1.1, 0.9, 1.2)},
+                resolution_m);
+  const double freeing = home_region_margin(margin_m, resolution_m, dense_cell_m);
+  std::array<Capsule, kNumArmCapsules> body;
+  for (const JointVector& q : home_region_configs(robot, robot.home_rad, arm, wrist)) {
+    arm_capsules(robot, scanner.X_FS, q, body.data());
+    free_body_region(&map, body.data(), freeing);
+  }
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const ArmMapCheckConfig check{.margin_m = margin_m};
+  int free = 0;
+  constexpr int kDraws = 300;
+  for (int i = 0; i < kDraws; ++i) {
+    JointVector q = robot.home_rad;
+    for (int j = 0; j < 6; ++j) q[j] += u(rng) * ((j == 3 || j == 4) ? wrist : arm);
+    free += config_status(map, robot, scanner.X_FS, q, check).status == ConfigStatus::kFree;
+  }
+  return static_cast<double>(free) / kDraws;
+}
+
+TEST(HomeRegion, FreedMarginBridgesTheGridOnlyBelowTheDenseCell) {
+  EXPECT_DOUBLE_EQ(home_region_margin(0.03, 0.02, 0.02), 0.03);
+  EXPECT_DOUBLE_EQ(home_region_margin(0.03, 0.05, 0.02), 0.03);
+  EXPECT_DOUBLE_EQ(home_region_margin(0.03, 0.01, 0.02), 0.035);
+  EXPECT_DOUBLE_EQ(home_region_margin(0.03, 0.005, 0.02), 0.0375);
+}
+
+TEST(HomeRegion, ItsConfigurationsAreFreeAtAFinerMapAsAtTheDenseCell) {
+  const double coarse = free_share_of_the_box(0.02, 0.03, 0.02);
+  const double fine = free_share_of_the_box(0.01, 0.03, 0.02);
+  EXPECT_GE(coarse, 0.9);
+  EXPECT_GE(fine, coarse - 0.03);
 }
 
 TEST(BaseRegion, RaisedUpperArmsOfTheGivenLengthOnAMovedBase) {
