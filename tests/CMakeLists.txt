@@ -75,4 +75,8 @@ if(INSITU_TEST_FILTER STREQUAL "" AND NOT INSITU_SANITIZER)
   # assimp-testmodels is not installed); SuiteScene.* checks that its scenes load.
   add_test(NAME make_suite_check
            COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/make_suite.py --check)
+  # The settings matrix's scenes (issue 22) change what they say and pass the scene checks.
+  add_test(NAME make_settings_matrix_check
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/make_settings_matrix.py
+                   --check)
 endif()
