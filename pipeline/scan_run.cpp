@@ -526,12 +526,12 @@ bool ScanRun::move_to_next_station(const std::string& why, bool roadmap_current,
     record.registration_error = taken->registration_error;
     record.first_scan = taken->index;
     taken->why = "a first scan at station " + std::to_string(choice.station) +
-                 (registration->refused ? " (not placed: not integrated)" : "");
+                 (registration->refused() ? " (not placed: not integrated)" : "");
     report_.compute_ms.push_back(compute_wall_ms(run));
     report_.scans.push_back(std::move(*taken));
-    if (!registration->refused) break;
+    if (!registration->refused()) break;
   }
-  if (!registration || registration->refused) {
+  if (!registration || registration->refused()) {
     const std::string refused =
         "the first scans at station " + std::to_string(choice.station) +
         " could not be placed in the model, so they were not integrated: " +

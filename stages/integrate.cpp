@@ -57,7 +57,7 @@ void IntegrateStage::run(BufferStore& buffers) {
                         : buffers.get(names_.registration).X_WS;
   PointSet& model = buffers.get(names_.model);
   reintegrated_ = false;
-  if (!names_.registration.empty() && buffers.get(names_.registration).refused) return;
+  if (!names_.registration.empty() && buffers.get(names_.registration).refused()) return;
   if (names_.scan_poses.empty()) {
     integrate(scan.image, X_WS, model);
     return;

@@ -42,7 +42,7 @@ MapUpdateStage::MapUpdateStage(const ScannerConfig& scanner, const RobotConfig& 
 
 void MapUpdateStage::run(BufferStore& buffers) {
   const Scan& scan = buffers.get(buffer::kScan);
-  if (!registration_buffer_.empty() && buffers.get(registration_buffer_).refused) return;
+  if (!registration_buffer_.empty() && buffers.get(registration_buffer_).refused()) return;
   // The body is where the arm reports itself; the rays start from the registered pose when
   // there is one.
   std::array<Capsule, kNumArmCapsules> capsules_W;

@@ -353,7 +353,7 @@ void RefineStage::run(BufferStore& buffers) {
   ScanPoses& poses = buffers.get(names_.scan_poses);
   stats_ = MultiViewStats{};
   refined = registration;
-  if (!registration.refused &&
+  if (!registration.refused() &&
       points.size() >= static_cast<std::size_t>(config_.min_object_points)) {
     build_view(scan);
     if (refinement_.add_view(scan.index, view_xyz_, view_normals_, scan.X_WS, registration.X_WS) &&

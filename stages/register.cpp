@@ -391,7 +391,6 @@ void RegisterStage::place_station_scan(const Scan& scan, const PointSet& points,
   if (model.empty()) {
     // Nothing to register to: the scan cannot be placed in the model's frame.
     out->result.status = RegisterStatus::kRefused;
-    out->refused = true;
     search.detail = "the model is empty";
     return;
   }
@@ -433,7 +432,6 @@ void RegisterStage::place_station_scan(const Scan& scan, const PointSet& points,
   } else {
     out->result.status = RegisterStatus::kRefused;
     out->result.X_correction_W = Pose::Identity();
-    out->refused = true;
   }
 }
 
@@ -445,7 +443,6 @@ void RegisterStage::run(BufferStore& buffers) {
   PointSet& moved = buffers.get(names_.registered_points);
 
   out.result = RegisterResult{};
-  out.refused = false;
   out.station.reset();
   if (scan.placement) {
     place_station_scan(scan, points, model, &out);
@@ -457,7 +454,7 @@ void RegisterStage::run(BufferStore& buffers) {
   const Pose& X = out.result.X_correction_W;  // identity unless converged
   out.X_WS = X * scan.X_WS;
   moved = points;
-  if (out.refused) moved = PointSet(0, points.has_normals());
+  if (out.refused()) moved = PointSet(0, points.has_normals());
   const Eigen::Matrix3f R = X.linear().cast<float>();
   const Eigen::Vector3f t = X.translation().cast<float>();
   moved.mutable_xyz() = (R * moved.xyz()).colwise() + t;

@@ -177,8 +177,8 @@ struct StationSearch {
 struct ScanRegistration {
   RegisterResult result;
   Pose X_WS = Pose::Identity();  ///< X_correction_W * reported X_WS (the reported pose if not converged)
-  /// The scan must not reach the map, the model or the targets (RegisterStatus::kRefused).
-  bool refused = false;
+  /// The scan must not reach the map, the model or the targets.
+  bool refused() const { return result.status == RegisterStatus::kRefused; }
   /// Set for a scan with a Scan::placement (the first at a new base station).
   std::optional<StationSearch> station;
 };
@@ -186,7 +186,7 @@ struct ScanRegistration {
 /// Stage "register": aligns the new scan's object points to the model before they are
 /// integrated and before the map is updated with the scan's pose. The first scan at a new base
 /// station (Scan::placement) is placed by register_station_scan() instead, over the cart's
-/// placement bound; a scan it cannot place is refused (ScanRegistration::refused). The next
+/// placement bound; a scan it cannot place is refused (ScanRegistration::refused()). The next
 /// scan of the same station is placed with the refused ones' points beside its own (they share
 /// the base's placement error), until one is accepted.
 ///   reads:  buffers.scan (Scan), buffers.scan_points (PointSet, W), buffers.model (PointSet, W,

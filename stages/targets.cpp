@@ -71,7 +71,7 @@ std::vector<std::string> TargetStage::writes() const { return buffer_names(names
 void TargetStage::run(BufferStore& buffers) {
   const Scan& scan = buffers.get(names_.scan);
   // A refused scan (stages/register.h) leaves the targets as they were.
-  if (!names_.registration.empty() && buffers.get(names_.registration).refused) return;
+  if (!names_.registration.empty() && buffers.get(names_.registration).refused()) return;
   const Pose X_WS = names_.registration.empty()
                         ? scan.X_WS
                         : buffers.get(names_.registration).X_WS;
