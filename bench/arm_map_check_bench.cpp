@@ -302,7 +302,7 @@ int main(int argc, char** argv) {
   std::printf("%-10s %10s %10s %10s %10s %12s %12s\n", "configs", "checker", "free-fn", "reference",
               "FCL", "x reference", "x FCL");
   for (int s = 0; s < 4; ++s) {
-    const std::string arg = "/" + std::to_string(s);
+    const std::string arg = std::string("/").append(std::to_string(s));
     const auto checker = reporter.ns("BM_Checker" + arg);
     const auto free_fn = reporter.ns("BM_CapsulesStatus" + arg);
     const auto reference = reporter.ns("BM_Reference" + arg);

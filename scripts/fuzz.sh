@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (clang, ASan + UBSan, in build-fuzz/) and runs each for SECONDS
-# (default 24: the five take the time four took at 30 s) from its seed corpus fuzz/corpus/TARGET
-# and past findings fuzz/regressions/TARGET.
+# (default 20) from its seed corpus fuzz/corpus/TARGET and past findings fuzz/regressions/TARGET,
+# as many side by side as there are cores (each fuzzer is one process on one core, so every
+# target gets its SECONDS of a core, and the tier takes the time of ceil(targets / cores) runs).
 # New interesting inputs go to build-fuzz/corpus/TARGET (kept between runs, not committed);
 # a finding is written to build-fuzz/findings/ and the script fails.
 #   scripts/fuzz.sh                  # every target, 20 s each (what CI runs)
@@ -27,22 +28,38 @@ cmake -S . -B "$build_dir" -DINSITU_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 cmake --build "$build_dir" -j"$(nproc)" --target insitu_fuzz
 
 mkdir -p "$build_dir/findings"
-# Leaks inside libassimp (not ours, not instrumented) are suppressed: scripts/lsan.supp says why.
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$here/scripts/lsan.supp}
-status=0
-for t in "${targets[@]}"; do
-  work="$build_dir/corpus/$t"
+
+# One target, its log in findings/TARGET.log and its exit status in findings/TARGET.status.
+# Always returns 0, so that `wait -n` under `set -e` does not end the script.
+fuzz_one() {
+  local t=$1 work="$build_dir/corpus/$1" seeds=("fuzz/corpus/$1") dict=()
   mkdir -p "$work"
-  seeds=("fuzz/corpus/$t")
   [ -d "fuzz/regressions/$t" ] && seeds+=("fuzz/regressions/$t")
-  dict=()
   [ "$t" != png ] && dict=(-dict=fuzz/json.dict)
   [ "$t" = mesh ] && dict=(-dict=fuzz/mesh.dict)
-  log="$build_dir/findings/$t.log"
+  local status=0
+  nice "$build_dir/bin/${t}_fuzz" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
+    -print_final_stats=1 -artifact_prefix="$build_dir/findings/$t-" "${dict[@]}" \
+    "$work" "${seeds[@]}" >"$build_dir/findings/$t.log" 2>&1 || status=$?
+  echo "$status" >"$build_dir/findings/$t.status"
+}
+
+jobs_max=$(nproc)
+for t in "${targets[@]}"; do
+  while (($(jobs -rp | wc -l) >= jobs_max)); do wait -n; done
   echo "insitu fuzz: $t for ${seconds} s"
-  if nice "$build_dir/bin/${t}_fuzz" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
-       -print_final_stats=1 -artifact_prefix="$build_dir/findings/$t-" "${dict[@]}" \
-       "$work" "${seeds[@]}" >"$log" 2>&1; then
+  rm -f "$build_dir/findings/$t.status"
+  fuzz_one "$t" &
+done
+wait
+
+# The results in the targets' order, whatever order they finished in.
+status=0
+for t in "${targets[@]}"; do
+  log="$build_dir/findings/$t.log"
+  if [ "$(cat "$build_dir/findings/$t.status" 2>/dev/null)" = 0 ]; then
+    echo "insitu fuzz: $t"
     grep -E '^(#[0-9]+\s+DONE|Done [0-9]+ runs|stat::number_of_executed_units)' "$log" | tail -2 || true
   else
     status=1

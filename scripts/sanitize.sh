@@ -41,4 +41,11 @@ cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DINSITU_SANITIZER=
 # Only the filtered tests (insitu_tests, tests/CMakeLists.txt; the default target would also
 # build the stages, the pipeline and bin/insitu).
 cmake --build "$build_dir" -j"$(nproc)" --target insitu_tests
-ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)"
+# Left to the Release tier: tests whose time is a brute-force reference at scale on one thread
+# (a numeric IK solver, a voxel-by-voxel shell of every capsule, the home region freed on a
+# 1 cm grid), 20-30 s each under a sanitizer. The same functions run under both sanitizers in
+# the smaller tests of the same programs.
+at_scale='^(UrKinematics\.FindsEverySolutionANumericSolverFinds'
+at_scale+='|ArmMapCheck\.SurfaceProbesAtTwoCentimetres'
+at_scale+='|HomeRegion\.ItsConfigurationsAreFreeAtAFinerMapAsAtTheDenseCell)$'
+ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" -E "$at_scale"
