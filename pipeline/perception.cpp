@@ -42,6 +42,8 @@ Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& work
                TargetStageBuffers{.registration = refine_poses ? buffer::kRefined
                                                                : buffer::kRegistration}),
       mesh_(MeshConfig{}, MeshStageBuffers{}, parallelism),
+      surface_scans_(refine_poses ? buffer::kRefined : buffer::kRegistration),
+      surface_(scanner, object_bbox, TsdfConfig{}, parallelism),
       buffers_(buffers ? buffers : &own_buffers_) {
   buffers_->emplace(buffer::kScan);
   buffers_->emplace(buffer::kScanPoints);
@@ -55,11 +57,12 @@ Perception::Perception(const ScannerConfig& scanner, const WorkspaceConfig& work
   buffers_->emplace(buffer::kMap, workspace.box, workspace.resolution_m);
   buffers_->emplace(buffer::kTargets);
   buffers_->emplace(buffer::kMesh);
+  buffers_->emplace(buffer::kSurfaceScans);
+  buffers_->emplace(buffer::kSurface);
   const std::vector<std::string> carried = carried_buffers();
   graph_ = std::make_unique<StageGraph>(stages(),
                                         std::set<std::string>(carried.begin(), carried.end()));
-  mesh_graph_ = std::make_unique<StageGraph>(
-      std::vector<Stage*>{&mesh_}, std::set<std::string>{std::string(buffer::kModel.name)});
+  mesh_graph_ = std::make_unique<StageGraph>(final_stages(), final_inputs());
 }
 
 std::vector<Stage*> Perception::stages() {
@@ -68,7 +71,7 @@ std::vector<Stage*> Perception::stages() {
   // pose and run side by side.
   std::vector<Stage*> out{&ingest_, &register_};
   if (refine_poses_) out.push_back(&refine_);
-  out.insert(out.end(), {&map_update_, &integrate_, &targets_});
+  out.insert(out.end(), {&map_update_, &integrate_, &targets_, &surface_scans_});
   return out;
 }
 
@@ -115,8 +118,14 @@ std::size_t Perception::assume_free(
   return changed;
 }
 
+void Perception::update_surface_poses() {
+  for (SurfaceScans::Entry& entry : buffers_->get(buffer::kSurfaceScans).scans)
+    if (const Pose* X_WS = refine_.refinement().pose_of_scan(entry.scan_index)) entry.X_WS = *X_WS;
+}
+
 RunResult Perception::mesh() {
   if (!scheduler_) scheduler_ = std::make_unique<Scheduler>(parallelism_);
+  update_surface_poses();
   return scheduler_->run(*mesh_graph_, *buffers_);
 }
 

@@ -4,10 +4,11 @@
 /// recorded by `scan` and re-played by `process` gives the same model.
 ///
 /// Per scan, one DAG run (input: scan; the model, map and targets carried from scan to scan):
-///   ingest -> register [-> refine] -> (map_update || integrate) -> targets
+///   ingest -> register [-> refine] -> (map_update || integrate || surface_scans) -> targets
 /// Registration reads the model as it was before this scan; integrate updates it afterwards.
-/// And, when asked, mesh (input: model).
+/// And, when asked, mesh (input: model) beside surface (input: the scans that joined the model).
 
+#include <set>
 #include <array>
 #include <memory>
 #include <optional>
@@ -24,6 +25,7 @@
 #include "schemas/scene.h"
 #include "schemas/target_set.h"
 #include "schemas/voxel_grid.h"
+#include "stages/surface.h"
 #include "stages/buffer_keys.h"
 #include "stages/ingest.h"
 #include "stages/integrate.h"
@@ -92,15 +94,28 @@ class Perception {
                           double margin_m);
   /// The arm's base now stands at X_WB (another station): where the map's body filter puts it.
   void set_robot_base(const Pose& X_WB) { map_update_.set_robot_base(X_WB); }
-  /// Meshes the current model (the "mesh" stage), on this perception's own scheduler.
+  /// Meshes the current model (the "mesh" stage) and, beside it, fuses the surface of every
+  /// scan that joined the model, at the pose the model holds it at now (the "surface" stage),
+  /// on this perception's own scheduler.
   RunResult mesh();
-  /// The "mesh" stage (reads model, writes mesh), for a larger graph's store.
-  Stage& mesh_stage() { return mesh_; }
+  /// The stages of mesh(), "mesh" (reads model, writes mesh) and "surface" (reads
+  /// surface_scans, writes surface), for a larger graph's store; run them after
+  /// update_surface_poses().
+  std::vector<Stage*> final_stages() { return {&mesh_, &surface_}; }
+  /// What final_stages() read (graph inputs).
+  static std::set<std::string> final_inputs() {
+    return {std::string(buffer::kModel.name), std::string(buffer::kSurfaceScans.name)};
+  }
+  /// Sets each kept scan's pose for the surface to the one the model holds it at now (the
+  /// multi-view refinement moves earlier scans; without it nothing changes).
+  void update_surface_poses();
 
   const PointSet& model() const { return buffers_->get(buffer::kModel); }
   const VoxelGrid& map() const { return buffers_->get(buffer::kMap); }
   const TargetSet& targets() const { return buffers_->get(buffer::kTargets); }
   const MeshResult& mesh_result() const { return buffers_->get(buffer::kMesh); }
+  /// The fused surface of the last mesh().
+  const FusedSurface& surface() const { return buffers_->get(buffer::kSurface); }
   /// The last scan's registration result.
   const RegisterResult& registration() const {
     return buffers_->get(buffer::kRegistration).result;
@@ -130,6 +145,8 @@ class Perception {
   RefineStage refine_;
   TargetStage targets_;
   MeshStage mesh_;
+  SurfaceScanStage surface_scans_;
+  SurfaceStage surface_;
   BufferStore own_buffers_;
   BufferStore* buffers_;
   std::unique_ptr<StageGraph> graph_;

@@ -25,15 +25,16 @@ namespace {
 // The stage plot's colour of each stage of kStages (stages/stage_names.h), in its order; names
 // that are not there follow in name order with kMoreStageColours.
 constexpr std::string_view kStageColours[] = {
-    // scan, move, record, ingest, register, refine, map_update, integrate
+    // scan, move, record, ingest, register, refine, map_update, integrate, surface_scans
     "#9e9e9e", "#c7c7c7", "#dbdb8d", "#1f77b4", "#aec7e8", "#17becf", "#2ca02c", "#98df8a",
+    "#b5cf6b",
     // targets, attempts, nbv, view_configs, roadmap_update, roadmap_goals
     "#d62728", "#ff9896", "#ff7f0e", "#ffbb78", "#9467bd", "#b39ddb",
     // path_search, explore, second_tier, its view_configs, roadmap_update, path_search,
     // part_tier
     "#c5b0d5", "#8c564b", "#ffd27f", "#ffe4b5", "#d1c4e9", "#e1d5f0", "#bcbd22",
-    // next_view, simplify, mesh
-    "#c49c94", "#dcc6c0", "#e377c2"};
+    // next_view, simplify, mesh, surface
+    "#c49c94", "#dcc6c0", "#e377c2", "#f7b6d2"};
 static_assert(std::size(kStageColours) == kNumStages, "a colour for each stage of kStages");
 constexpr std::array<std::string_view, 6> kMoreStageColours{"#7f7f7f", "#bcbd22", "#17becf",
                                                             "#f7b6d2", "#c49c94", "#9edae5"};

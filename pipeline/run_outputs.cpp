@@ -15,6 +15,7 @@ void write_run_outputs(const std::filesystem::path& out_dir, const Perception& p
   perception.update_model_poses(&report.scans);
   write_ply_points(out_dir / "model.ply", perception.model());
   write_ply_mesh(out_dir / "mesh.ply", perception.mesh_result().mesh);
+  write_ply_mesh(out_dir / "surface.ply", perception.surface().mesh, perception.surface().normals);
   write_octomap_bt(perception.map(), out_dir / "workspace.bt");
   trace.write(out_dir / "trace.json");
   write_report(out_dir / "report.json", report);

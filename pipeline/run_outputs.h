@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// What `scan` and `process` write when a run ends (contract section 4), in one place, so that
-/// both write the same files in the same way: model.ply, mesh.ply, workspace.bt, trace.json,
-/// report.json and report.html, each atomically.
+/// both write the same files in the same way: model.ply, mesh.ply, surface.ply, workspace.bt,
+/// trace.json, report.json and report.html, each atomically.
 
 #include <chrono>
 #include <filesystem>

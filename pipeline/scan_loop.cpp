@@ -48,8 +48,7 @@ ScanLoop::ScanLoop(const Scene& scene, Executor& executor, DatasetWriter& datase
       std::move(replayed),
       inputs({Perception::carried_buffers(),
               buffer_names(buffer::kTaken, buffer::kScanOrigin, buffer::kVisitedViews)}));
-  mesh_ = std::make_unique<StageGraph>(std::vector<Stage*>{&perception_.mesh_stage()},
-                                       std::set<std::string>{std::string(buffer::kModel.name)});
+  mesh_ = std::make_unique<StageGraph>(perception_.final_stages(), Perception::final_inputs());
 }
 
 void ScanLoop::build_iteration() {
@@ -121,7 +120,10 @@ RunResult ScanLoop::replay(const Scan& scan, const ScanOrigin& origin) {
   return scheduler_.run(*replay_, buffers_);
 }
 
-RunResult ScanLoop::mesh() { return scheduler_.run(*mesh_, buffers_); }
+RunResult ScanLoop::mesh() {
+  perception_.update_surface_poses();
+  return scheduler_.run(*mesh_, buffers_);
+}
 
 PartViews ScanLoop::views_of(const TargetSet& part, const RobotState& robot) {
   buffers_.get(buffer::kIteration).initial = false;

@@ -11,7 +11,7 @@
 ///   executor (stages/executor_stages.h, stages/record_stage.h):
 ///     move -> scan -> record
 ///   perception (pipeline/perception.h):
-///     ingest -> register [-> refine] -> (map_update || integrate) -> targets
+///     ingest -> register [-> refine] -> (map_update || integrate || surface_scans) -> targets
 ///   attempts (stages/attempts.h)
 ///
 /// The planners read the map and the targets as the previous iteration left them (map_update
@@ -74,7 +74,7 @@ class ScanLoop {
   /// Re-processes a recorded scan (`--resume`): the perception stages and attempts, with
   /// `origin` as the scan's recorded origin, on the same store and scheduler.
   RunResult replay(const Scan& scan, const ScanOrigin& origin);
-  /// Meshes the final model (the "mesh" stage).
+  /// Meshes the final model and fuses its surface (the "mesh" and "surface" stages).
   RunResult mesh();
   /// Whether `part` (targets) can be viewed from where the robot stands, as the planner
   /// would find it now: the NBV over those targets alone, their view configurations against

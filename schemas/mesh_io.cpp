@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <cstring>
 #include <exception>
+#include <stdexcept>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -902,20 +903,43 @@ PointSet load_ply_points_from_memory(std::string_view bytes, const std::string& 
   });
 }
 
-void write_ply_mesh(const std::filesystem::path& file, const TriangleMesh& mesh) {
+namespace {
+
+void write_ply_mesh_with(const std::filesystem::path& file, const TriangleMesh& mesh,
+                         const Eigen::Matrix3Xf* normals) {
   const int nv = mesh.num_vertices(), nt = mesh.num_triangles();
   std::string out = "ply\nformat binary_little_endian 1.0\ncomment written by insitu\n";
-  out += "element vertex " + std::to_string(nv) + "\nproperty float x\nproperty float y\nproperty float z\n";
-  out += "element face " + std::to_string(nt) + "\nproperty list uchar int vertex_indices\nend_header\n";
-  out.reserve(out.size() + 12 * static_cast<std::size_t>(nv) + 13 * static_cast<std::size_t>(nt));
+  out.append("element vertex ").append(std::to_string(nv));
+  out += "\nproperty float x\nproperty float y\nproperty float z\n";
+  if (normals) out += "property float nx\nproperty float ny\nproperty float nz\n";
+  out.append("element face ").append(std::to_string(nt));
+  out += "\nproperty list uchar int vertex_indices\nend_header\n";
+  out.reserve(out.size() + (normals ? 24 : 12) * static_cast<std::size_t>(nv) +
+              13 * static_cast<std::size_t>(nt));
   for (int i = 0; i < nv; ++i) {
     for (int k = 0; k < 3; ++k) put_le<float>(&out, mesh.vertices(k, i));
+    if (normals) {
+      for (int k = 0; k < 3; ++k) put_le<float>(&out, (*normals)(k, i));
+    }
   }
   for (int t = 0; t < nt; ++t) {
     put_le<std::uint8_t>(&out, 3);
     for (int k = 0; k < 3; ++k) put_le<std::int32_t>(&out, mesh.triangles(k, t));
   }
   write_file_atomically(file, out);
+}
+
+}  // namespace
+
+void write_ply_mesh(const std::filesystem::path& file, const TriangleMesh& mesh) {
+  write_ply_mesh_with(file, mesh, nullptr);
+}
+
+void write_ply_mesh(const std::filesystem::path& file, const TriangleMesh& mesh,
+                    const Eigen::Matrix3Xf& normals) {
+  if (normals.cols() != mesh.vertices.cols())
+    throw std::invalid_argument("write_ply_mesh: one normal a vertex");
+  write_ply_mesh_with(file, mesh, &normals);
 }
 
 void write_ply_points(const std::filesystem::path& file, const PointSet& points) {

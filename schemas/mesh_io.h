@@ -43,6 +43,10 @@ TriangleMesh load_mesh_from_memory(std::string_view bytes, const std::string& fo
 /// Writes to a temporary file in the same folder and renames it into place, so `file` is
 /// either absent, unchanged, or complete. @throws std::runtime_error on I/O failure.
 void write_ply_mesh(const std::filesystem::path& file, const TriangleMesh& mesh);
+/// The same with float nx ny nz per vertex (`normals`: 3 x num_vertices).
+/// @throws std::invalid_argument if normals has another number of columns.
+void write_ply_mesh(const std::filesystem::path& file, const TriangleMesh& mesh,
+                    const Eigen::Matrix3Xf& normals);
 
 /// Writes a binary little-endian PLY point cloud: float x y z, and float nx ny nz when the set
 /// has normals, and ushort scan_count when it has counts. Same atomicity as write_ply_mesh.

@@ -2,9 +2,9 @@
 """What a refactoring must not change: the outputs of the bundled scenes at seed 1.
 
 Runs `insitu scan` on each bundled scene (datasets/scenes/*.json, seed 1, the default planner)
-and takes the SHA-256 of model.ply, mesh.ply and workspace.bt, and of the run's scans in
-report.json with the times taken out (each scan's stage_ms; nothing else in a scan is a time),
-together with the termination and the safety record. These are compared with the digests
+and takes the SHA-256 of model.ply, mesh.ply, surface.ply and workspace.bt, and of the run's
+scans in report.json with the times taken out (each scan's stage_ms; nothing else in a scan is
+a time), together with the termination and the safety record. These are compared with the digests
 committed in tests/pipeline/output_digests.json.
 
   scripts/output_digests.py --insitu build/bin/insitu --check    # exit 1 on any difference
@@ -29,7 +29,7 @@ import tempfile
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SCENES = ROOT / "datasets" / "scenes"
 DIGESTS = ROOT / "tests" / "pipeline" / "output_digests.json"
-FILES = ("model.ply", "mesh.ply", "workspace.bt")
+FILES = ("model.ply", "mesh.ply", "surface.ply", "workspace.bt")
 
 
 def sha256(data: bytes) -> str:

@@ -42,7 +42,9 @@ inline constexpr char kPartTier[] = "part_tier";  ///< the view rule's part tier
 inline constexpr char kNextView[] = "next_view";          ///< the join of the planners' branches
 inline constexpr char kSimplify[] = "simplify";           ///< shortening the chosen path
 inline constexpr char kAttempts[] = "attempts";           ///< the targets' attempts after a view
+inline constexpr char kSurfaceScans[] = "surface_scans";  ///< keeping the scan for the surface
 inline constexpr char kMesh[] = "mesh";                   ///< the final mesh
+inline constexpr char kSurface[] = "surface";             ///< the final fused surface
 }  // namespace stage_name
 
 struct StageInfo {
@@ -63,6 +65,7 @@ inline constexpr StageInfo kStages[] = {
     {stage_name::kRefine,          "",                          true},
     {stage_name::kMapUpdate,       "map update",                true},
     {stage_name::kIntegrate,       "registration/integration",  true},
+    {stage_name::kSurfaceScans,    "registration/integration",  true},
     {stage_name::kTargets,         "target update",             true},
     {stage_name::kAttempts,        "target update",             true},
     {stage_name::kNbv,             "modeling NBV",              true},
@@ -79,6 +82,7 @@ inline constexpr StageInfo kStages[] = {
     {stage_name::kNextView,        "path search",               true},
     {stage_name::kSimplify,        "path search",               true},
     {stage_name::kMesh,            "meshing",                   true},
+    {stage_name::kSurface,         "meshing",                   true},
 };
 inline constexpr std::size_t kNumStages = std::size(kStages);
 

@@ -114,7 +114,7 @@ TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
   }
   EXPECT_TRUE(names.count("scan") && names.count("move")) << trace.dump();
   // Every output of contract §4, and a model and mesh that re-playing the dataset reproduces exactly.
-  for (const char* name : {"model.ply", "mesh.ply", "workspace.bt", "trace.json"})
+  for (const char* name : {"model.ply", "mesh.ply", "surface.ply", "workspace.bt", "trace.json"})
     EXPECT_TRUE(fs::exists(out / name)) << name;
   EXPECT_GT(report["scans"][0]["model_points"].get<int>(), 1000);
   EXPECT_GT(report["scans"][0]["targets"].get<int>(), 0);
@@ -124,6 +124,7 @@ TEST_F(CliTest, ScanWritesTheInitialScanAsADatasetAndAReport) {
   ASSERT_EQ(replay.status, 0) << replay.output;
   EXPECT_TRUE(read_file(out / "model.ply") == read_file(dir_ / "replay/model.ply"));
   EXPECT_TRUE(read_file(out / "mesh.ply") == read_file(dir_ / "replay/mesh.ply"));
+  EXPECT_TRUE(read_file(out / "surface.ply") == read_file(dir_ / "replay/surface.ply"));
   // The dataset's pose is the report's pose.
   const auto& xyz = report["scans"][0]["scanner_pose"]["xyz"];
   EXPECT_NEAR(xyz[0].get<double>(), dataset.scans[0].X_WS.translation().x(), 1e-12);
@@ -137,7 +138,7 @@ TEST_F(CliTest, SameScansAtAnyThreadCount) {
   for (const char* png : {"0000.png", "0001.png", "0002.png", "0003.png"})
     EXPECT_EQ(read_file(dir_ / "t1/dataset/scans" / png), read_file(dir_ / "t2/dataset/scans" / png)) << png;
   EXPECT_EQ(read_file(dir_ / "t1/dataset/dataset.json"), read_file(dir_ / "t2/dataset/dataset.json"));
-  for (const char* out : {"model.ply", "mesh.ply", "workspace.bt"})
+  for (const char* out : {"model.ply", "mesh.ply", "surface.ply", "workspace.bt"})
     EXPECT_EQ(read_file(dir_ / "t1" / out), read_file(dir_ / "t2" / out)) << out;
   // A different seed changes the noise.
   ASSERT_EQ(run("scan " + scene + " --quiet --max-scans 1 --seed 9 --out " + (dir_ / "s9").string()).status, 0);

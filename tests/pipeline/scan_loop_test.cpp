@@ -81,6 +81,12 @@ void expect_full_run(const std::string& name, double min_coverage = 0.95,
   EXPECT_GE(scored.coverage, min_coverage) << name << ": " << report.termination_detail;
   ASSERT_TRUE(report.scans.back().coverage.has_value());
   EXPECT_NEAR(*report.scans.back().coverage, scored.coverage, 1e-9);
+  // The fused surface (surface.ply) against the scene's true surface: its vertices closer to it
+  // than the model's points (each one scan's noise), covering as much.
+  const Evaluation fused = evaluate_model(scene, load_ply_points(out / "surface.ply"), 0.005);
+  EXPECT_LT(fused.accuracy_p95_m, 0.75 * scored.accuracy_p95_m) << name;
+  EXPECT_LT(fused.accuracy_mean_m, 0.75 * scored.accuracy_mean_m) << name;
+  EXPECT_GE(fused.coverage, scored.coverage - 0.01) << name;
 
   // report.json, contract §4.
   const nlohmann::json json = read_json(out / "report.json");
@@ -158,7 +164,8 @@ void expect_full_run(const std::string& name, double min_coverage = 0.95,
     EXPECT_LE(p.prm_ms + p.goal_nodes_ms + p.bridges_ms, report.roadmap_ms[i] + 1e-6) << i;
   }
   for (const char* file :
-       {"model.ply", "mesh.ply", "workspace.bt", "trace.json", "report.html", "dataset/dataset.json"})
+       {"model.ply", "mesh.ply", "surface.ply", "workspace.bt", "trace.json", "report.html",
+        "dataset/dataset.json"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
 
   // The outputs a refactoring must not change, against the digests committed for this bundled

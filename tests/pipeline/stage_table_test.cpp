@@ -66,7 +66,8 @@ TEST(StageTableTest, MeansPerIterationBesideThePapersFigures) {
       EXPECT_EQ(rows[i].paper_s, expected[i].paper_s);
   }
   EXPECT_EQ(rows[10].stage_names, std::vector<std::string>{"foo"});
-  EXPECT_EQ(rows[1].stage_names, (std::vector<std::string>{"ingest", "register", "integrate"}));
+  EXPECT_EQ(rows[1].stage_names,
+            (std::vector<std::string>{"ingest", "register", "integrate", "surface_scans"}));
 }
 
 TEST(StageTableTest, NoOtherRowWhenEveryStageIsListedAndZeroWithoutScans) {
@@ -109,10 +110,11 @@ TEST(StageTableTest, TextTableIsAligned) {
   EXPECT_EQ(rows, 12);
   EXPECT_NE(text.find("scanning                       14.0 ms     25 s  scan\n"), std::string::npos)
       << text;
-  EXPECT_NE(text.find("registration/integration        8.3 ms     62 s  ingest + register + integrate\n"),
+  EXPECT_NE(text.find("registration/integration        8.3 ms     62 s  ingest + register + integrate + "
+                      "surface_scans\n"),
             std::string::npos)
       << text;
-  EXPECT_NE(text.find("meshing                        30.0 ms        -  mesh\n"), std::string::npos)
+  EXPECT_NE(text.find("meshing                        30.0 ms        -  mesh + surface\n"), std::string::npos)
       << text;
   EXPECT_NE(text.find("complete iteration             85.0 ms    255 s  all\n"), std::string::npos)
       << text;
