@@ -7,3 +7,5 @@ foreach(source ${bench_sources})
     insitu_octomap_peer insitu_pcl_peer)
   target_compile_definitions(${name} PRIVATE INSITU_DATASETS_DIR="${INSITU_DATASETS_DIR}")
 endforeach()
+# tsdf_bench runs its peer, bench/tsdf_open3d_peer.py, from the source tree.
+target_compile_definitions(tsdf_bench PRIVATE INSITU_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -199,6 +199,18 @@ def row_view_gain(r):
             f"largest term difference {diff:g}", fmt_ratio(speedup))
 
 
+def row_tsdf(r):
+    one, two = r.ms("tsdf", "BM_TsdfFuse/1"), r.ms("tsdf", "BM_TsdfFuse/2")
+    again = r.ms("tsdf", "BM_TsdfFuseAgain/2")
+    peer = r.ms("tsdf", "BM_Open3dIntegrate/2")
+    peer_again = r.counter("tsdf", "BM_Open3dIntegrate/2", "again_ms")
+    extract = r.ms("tsdf", "BM_TsdfExtract/2")
+    return (f"{fmt_time(two)} into a new field ({fmt_time(one)} on 1 thread), {fmt_time(again)} into its own blocks; "
+            f"the surface of that field {fmt_time(extract)}; goal ≤ 50 ms",
+            f"Open3D `ScalableTSDFVolume.integrate` {fmt_time(peer)}, {fmt_time(peer_again)} (2 OpenMP threads)",
+            f"{fmt_ratio(peer / two)}, {fmt_ratio(peer_again / again)}")
+
+
 def row_render(r):
     one, two = "BM_RenderArmPicture/1", "BM_RenderArmPicture/2"
     ours = r.counter("render", one, "cpu_ms")
@@ -228,6 +240,8 @@ ROWS = [
      "view_gain", row_view_gain),
     ("report.html arm picture, 480×360: chair scene, 100k model points, 36 capsules, 1 thread (CPU time)",
      "render", row_render),
+    ("fused surface: one 256×256 chair scan into a new field, 1.5 mm voxels, 4 mm band, 2 threads",
+     "tsdf", row_tsdf),
 ]
 
 HEADER = ["| what | insitu | peer, same run | ratio | program |", "| --- | --- | --- | --- | --- |"]
