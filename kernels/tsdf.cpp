@@ -40,10 +40,14 @@ std::uint64_t edge_key(const Eigen::Vector3i& lower, int step) {
 }
 
 // One block's triangles: three edge keys each, and where each key's vertex lies.
+// One block's triangles: its vertices (edge keys in the order the triangles first use them,
+// with their points and the field's gradient there, zero for none) and three vertex indices a
+// triangle.
 struct BlockTriangles {
   std::vector<std::uint64_t> keys;
-  std::vector<Eigen::Vector3f> points;   // one per key, same order
-  std::vector<Eigen::Vector3f> normals;  // the field's gradient there (zero: none)
+  std::vector<Eigen::Vector3f> points;
+  std::vector<Eigen::Vector3f> normals;
+  std::vector<int> corners;
 };
 
 // The pixel a direction falls in along one image axis, without trigonometry: the pixel
@@ -334,6 +338,7 @@ FusedSurface TsdfVolume::extract(Parallelism parallelism) const {
   std::vector<BlockTriangles> per_block(block_coord_.size());
   parallel_for(block_coord_.size(), parallelism, [&](std::size_t block) {
     BlockTriangles& out = per_block[block];
+    std::unordered_map<std::uint64_t, int> local;  // key -> index into out.keys
     const Eigen::Vector3i origin = block_coord_[block] * kBlock;
     const float* values = block_values(block);
     const float* weights = values + kBlockVoxels;
@@ -381,19 +386,24 @@ FusedSurface TsdfVolume::extract(Parallelism parallelism) const {
           // whichever edge finds it (apart, the vertices of its edges would round to one point
           // and fold their triangles, leaving holes); the triangles it folds are dropped.
           constexpr float kSnap = 1e-3f;
-          if (t < kSnap || t > 1 - kSnap) {
-            const int at = t < kSnap ? lo : hi;
-            out.keys.push_back(edge_key(v + corner_offset(at), 0));
+          const bool snapped = t < kSnap || t > 1 - kSnap;
+          const int at = t < kSnap ? lo : hi;
+          const std::uint64_t key = snapped ? edge_key(v + corner_offset(at), 0)
+                                            : edge_key(v + corner_offset(lo), hi & ~lo);
+          const auto [it, added] = local.try_emplace(key, static_cast<int>(out.keys.size()));
+          out.corners.push_back(it->second);
+          if (!added) return;  // the same key gives the same point and normal
+          out.keys.push_back(key);
+          if (snapped) {
             out.points.push_back(p[at]);
             out.normals.push_back(gradient(v + corner_offset(at), d[at]));
-            return;
+          } else {
+            out.points.push_back(p[lo] + t * (p[hi] - p[lo]));
+            out.normals.push_back((1 - t) * gradient(v + corner_offset(lo), d[lo]) +
+                                  t * gradient(v + corner_offset(hi), d[hi]));
           }
-          out.keys.push_back(edge_key(v + corner_offset(lo), hi & ~lo));
-          out.points.push_back(p[lo] + t * (p[hi] - p[lo]));
-          out.normals.push_back((1 - t) * gradient(v + corner_offset(lo), d[lo]) +
-                                t * gradient(v + corner_offset(hi), d[hi]));
         };
-        const std::size_t first = out.keys.size();
+        const std::size_t first = out.corners.size();
         if (n_in == 1 || n_out == 1) {
           const int apex = n_in == 1 ? in[0] : out_c[0];
           const std::array<int, 3>& others = n_in == 1
@@ -412,36 +422,61 @@ FusedSurface TsdfVolume::extract(Parallelism parallelism) const {
         Eigen::Vector3f mean_in = Eigen::Vector3f::Zero(), mean_out = Eigen::Vector3f::Zero();
         for (int c : tet) (d[c] < 0 ? mean_in : mean_out) += p[c];
         const Eigen::Vector3f towards_free = mean_out / n_out - mean_in / n_in;
-        for (std::size_t t = first; t < out.keys.size(); t += 3) {
-          const Eigen::Vector3f n =
-              (out.points[t + 1] - out.points[t]).cross(out.points[t + 2] - out.points[t]);
-          if (n.dot(towards_free) < 0) {
-            std::swap(out.keys[t + 1], out.keys[t + 2]);
-            std::swap(out.points[t + 1], out.points[t + 2]);
-            std::swap(out.normals[t + 1], out.normals[t + 2]);
-          }
+        for (std::size_t t = first; t < out.corners.size(); t += 3) {
+          const Eigen::Vector3f& a = out.points[static_cast<std::size_t>(out.corners[t])];
+          const Eigen::Vector3f& b = out.points[static_cast<std::size_t>(out.corners[t + 1])];
+          const Eigen::Vector3f& c = out.points[static_cast<std::size_t>(out.corners[t + 2])];
+          if ((b - a).cross(c - a).dot(towards_free) < 0)
+            std::swap(out.corners[t + 1], out.corners[t + 2]);
         }
       }
     }
+    // The vertices in the order the (oriented) triangles first use them.
+    std::vector<int> renumbered(out.keys.size(), -1);
+    BlockTriangles ordered;
+    ordered.corners.reserve(out.corners.size());
+    for (const int c : out.corners) {
+      int& to = renumbered[static_cast<std::size_t>(c)];
+      if (to < 0) {
+        to = static_cast<int>(ordered.keys.size());
+        ordered.keys.push_back(out.keys[static_cast<std::size_t>(c)]);
+        ordered.points.push_back(out.points[static_cast<std::size_t>(c)]);
+        ordered.normals.push_back(out.normals[static_cast<std::size_t>(c)]);
+      }
+      ordered.corners.push_back(to);
+    }
+    out = std::move(ordered);
   });
 
-  // Merged in block order: a vertex is numbered where its edge first appears.
+  // Merged in block order: a vertex is numbered where its edge first appears (each block's
+  // vertices are in the order its triangles first use them), so a vertex meets this one map
+  // once a block that uses it, not once a triangle corner.
   FusedSurface surface;
   std::unordered_map<std::uint64_t, int> vertex_of;
   std::vector<Eigen::Vector3f> vertices, normals;
   std::vector<Eigen::Vector3i> triangles;
+  std::vector<int> global;
+  std::size_t keys = 0, corners = 0;
+  for (const BlockTriangles& block : per_block)
+    keys += block.keys.size(), corners += block.corners.size();
+  vertex_of.reserve(keys);
+  vertices.reserve(keys);
+  normals.reserve(keys);
+  triangles.reserve(corners / 3);
   for (const BlockTriangles& block : per_block) {
-    for (std::size_t t = 0; t < block.keys.size(); t += 3) {
-      Eigen::Vector3i tri;
-      for (int k = 0; k < 3; ++k) {
-        const auto [it, added] =
-            vertex_of.try_emplace(block.keys[t + k], static_cast<int>(vertices.size()));
-        if (added) {
-          vertices.push_back(block.points[t + k]);
-          normals.push_back(block.normals[t + k]);
-        }
-        tri[k] = it->second;
+    global.resize(block.keys.size());
+    for (std::size_t i = 0; i < block.keys.size(); ++i) {
+      const auto [it, added] =
+          vertex_of.try_emplace(block.keys[i], static_cast<int>(vertices.size()));
+      if (added) {
+        vertices.push_back(block.points[i]);
+        normals.push_back(block.normals[i]);
       }
+      global[i] = it->second;
+    }
+    for (std::size_t t = 0; t < block.corners.size(); t += 3) {
+      Eigen::Vector3i tri;
+      for (int k = 0; k < 3; ++k) tri[k] = global[static_cast<std::size_t>(block.corners[t + k])];
       const Eigen::Vector3f n =
           (vertices[tri[1]] - vertices[tri[0]]).cross(vertices[tri[2]] - vertices[tri[0]]);
       if (tri[0] != tri[1] && tri[1] != tri[2] && tri[2] != tri[0] && n.squaredNorm() > 0)
