@@ -39,9 +39,8 @@ std::uint64_t edge_key(const Eigen::Vector3i& lower, int step) {
   return voxel_key(lower) * 8 + static_cast<std::uint64_t>(step);
 }
 
-// One block's triangles: three edge keys each, and where each key's vertex lies.
-// One block's triangles: its vertices (edge keys in the order the triangles first use them,
-// with their points and the field's gradient there, zero for none) and three vertex indices a
+// One block's triangles: its vertices (edge keys in the order its oriented triangles first use
+// them, with their points and the field's gradient there, zero for none) and three vertex indices a
 // triangle.
 struct BlockTriangles {
   std::vector<std::uint64_t> keys;
@@ -119,7 +118,6 @@ TsdfVolume::TsdfVolume(const Aabb& bounds_W, TsdfConfig config)
     if (n > kMaxAxisVoxels)
       throw std::invalid_argument("TsdfVolume: more than 2^20 voxels along an axis");
     dims_[k] = std::max(1, static_cast<int>(n));
-    block_dims_[k] = (dims_[k] + kBlock - 1) / kBlock;
   }
 }
 
@@ -134,8 +132,7 @@ void TsdfVolume::lookup(const Eigen::Vector3i& v, float* value, float* weight) c
   const Eigen::Vector3i b = v / kBlock;
   const std::int32_t block = find_block(b);
   if (block < 0) return;
-  const Eigen::Vector3i l = v - b * kBlock;
-  const std::size_t i = static_cast<std::size_t>((l.z() * kBlock + l.y()) * kBlock + l.x());
+  const std::size_t i = static_cast<std::size_t>(local_index(v - b * kBlock));
   const float* values = block_values(static_cast<std::size_t>(block));
   *value = values[i];
   *weight = values[kBlockVoxels + i];
@@ -270,10 +267,9 @@ void TsdfVolume::fuse(const RangeImage& image, const PixelRayTable& rays, const 
     if (block >= first_new) std::fill(values, values + 2 * kBlockVoxels, 0.0f);
     const Eigen::Vector3f origin_S = (X_SW * center_W(origin)).cast<float>();
     for (int i = 0; i < kBlockVoxels; ++i) {
-      const int x = i % kBlock, y = (i / kBlock) % kBlock, z = i / (kBlock * kBlock);
-      if (origin.x() + x >= dims_.x() || origin.y() + y >= dims_.y() || origin.z() + z >= dims_.z())
-        continue;
-      const Eigen::Vector3f p_S = origin_S + step_S * Eigen::Vector3f(x, y, z);
+      const Eigen::Vector3i l = local_voxel(i);
+      if (((origin + l).array() >= dims_.array()).any()) continue;
+      const Eigen::Vector3f p_S = origin_S + step_S * l.cast<float>();
       if (!(p_S.z() > 0.0f)) continue;
       // The pixel whose centre is nearest in angle (PixelRayTable::project(), rounded).
       const float distance = p_S.norm();
@@ -311,8 +307,7 @@ FusedSurface TsdfVolume::extract(Parallelism parallelism) const {
       if (block >= 0 && at >= 0 && at < kBlock) {
         Eigen::Vector3i ln = l;
         ln[k] = at;
-        const std::size_t i =
-            static_cast<std::size_t>((ln.z() * kBlock + ln.y()) * kBlock + ln.x());
+        const std::size_t i = static_cast<std::size_t>(local_index(ln));
         const float* values = block_values(static_cast<std::size_t>(block));
         *value = values[i];
         *weight = values[kBlockVoxels + i];
@@ -345,7 +340,7 @@ FusedSurface TsdfVolume::extract(Parallelism parallelism) const {
     std::array<float, 8> d{}, w{};
     std::array<Eigen::Vector3f, 8> p;
     for (int i = 0; i < kBlockVoxels; ++i) {
-      const Eigen::Vector3i l(i % kBlock, (i / kBlock) % kBlock, i / (kBlock * kBlock));
+      const Eigen::Vector3i l = local_voxel(i);
       const Eigen::Vector3i v = origin + l;
       const bool within = (l.array() < kBlock - 1).all();  // all eight corners in this block
       std::array<bool, 8> usable{};
@@ -378,74 +373,63 @@ FusedSurface TsdfVolume::extract(Parallelism parallelism) const {
             vague = vague || (d[in[a]] <= -1.0f && d[out_c[b]] >= 1.0f);
         if (vague) continue;
         // The vertex on edge (a, b): from its lower corner, so both cubes that share the edge
-        // compute the same point.
-        auto vertex = [&](int a, int b) {
+        // compute the same point. A crossing within a thousandth of an edge of a voxel is that
+        // voxel's one vertex, whichever edge finds it (apart, the vertices of its edges would
+        // round to one point and fold their triangles, leaving holes); the triangles it folds
+        // are dropped at the merge.
+        struct Corner {
+          std::uint64_t key;
+          Eigen::Vector3f point;
+          int lo, hi;  // the edge's corners; lo == hi for a vertex on a voxel
+          float t;
+        };
+        auto corner = [&](int a, int b) {
+          constexpr float kSnap = 1e-3f;
           const int lo = (a & b) == a ? a : b, hi = lo == a ? b : a;
           const float t = d[lo] / (d[lo] - d[hi]);
-          // A crossing within a thousandth of an edge of a voxel is that voxel's one vertex,
-          // whichever edge finds it (apart, the vertices of its edges would round to one point
-          // and fold their triangles, leaving holes); the triangles it folds are dropped.
-          constexpr float kSnap = 1e-3f;
-          const bool snapped = t < kSnap || t > 1 - kSnap;
-          const int at = t < kSnap ? lo : hi;
-          const std::uint64_t key = snapped ? edge_key(v + corner_offset(at), 0)
-                                            : edge_key(v + corner_offset(lo), hi & ~lo);
-          const auto [it, added] = local.try_emplace(key, static_cast<int>(out.keys.size()));
+          if (t < kSnap || t > 1 - kSnap) {
+            const int at = t < kSnap ? lo : hi;
+            return Corner{edge_key(v + corner_offset(at), 0), p[at], at, at, 0.0f};
+          }
+          return Corner{edge_key(v + corner_offset(lo), hi & ~lo), p[lo] + t * (p[hi] - p[lo]), lo,
+                        hi, t};
+        };
+        // The vertex's index in the block, made (with the field's gradient there) on first use.
+        auto emit = [&](const Corner& c) {
+          const auto [it, added] = local.try_emplace(c.key, static_cast<int>(out.keys.size()));
           out.corners.push_back(it->second);
           if (!added) return;  // the same key gives the same point and normal
-          out.keys.push_back(key);
-          if (snapped) {
-            out.points.push_back(p[at]);
-            out.normals.push_back(gradient(v + corner_offset(at), d[at]));
-          } else {
-            out.points.push_back(p[lo] + t * (p[hi] - p[lo]));
-            out.normals.push_back((1 - t) * gradient(v + corner_offset(lo), d[lo]) +
-                                  t * gradient(v + corner_offset(hi), d[hi]));
-          }
+          out.keys.push_back(c.key);
+          out.points.push_back(c.point);
+          out.normals.push_back(c.lo == c.hi
+                                    ? gradient(v + corner_offset(c.lo), d[c.lo])
+                                    : (1 - c.t) * gradient(v + corner_offset(c.lo), d[c.lo]) +
+                                          c.t * gradient(v + corner_offset(c.hi), d[c.hi]));
         };
-        const std::size_t first = out.corners.size();
+        // Counter-clockwise seen from the free side: the normal towards the positive corners.
+        Eigen::Vector3f mean_in = Eigen::Vector3f::Zero(), mean_out = Eigen::Vector3f::Zero();
+        for (int c : tet) (d[c] < 0 ? mean_in : mean_out) += p[c];
+        const Eigen::Vector3f towards_free = mean_out / n_out - mean_in / n_in;
+        auto triangle = [&](Corner a, Corner b, Corner c) {
+          if ((b.point - a.point).cross(c.point - a.point).dot(towards_free) < 0) std::swap(b, c);
+          emit(a);
+          emit(b);
+          emit(c);
+        };
         if (n_in == 1 || n_out == 1) {
           const int apex = n_in == 1 ? in[0] : out_c[0];
           const std::array<int, 3>& others = n_in == 1
                                                  ? std::array<int, 3>{out_c[0], out_c[1], out_c[2]}
                                                  : std::array<int, 3>{in[0], in[1], in[2]};
-          for (int o : others) vertex(apex, o);
+          triangle(corner(apex, others[0]), corner(apex, others[1]), corner(apex, others[2]));
         } else {  // two inside (a, b), two outside (c, e): the quad a-c, a-e, b-e, b-c
-          vertex(in[0], out_c[0]);
-          vertex(in[0], out_c[1]);
-          vertex(in[1], out_c[1]);
-          vertex(in[0], out_c[0]);
-          vertex(in[1], out_c[1]);
-          vertex(in[1], out_c[0]);
-        }
-        // Counter-clockwise seen from the free side: the normal towards the positive corners.
-        Eigen::Vector3f mean_in = Eigen::Vector3f::Zero(), mean_out = Eigen::Vector3f::Zero();
-        for (int c : tet) (d[c] < 0 ? mean_in : mean_out) += p[c];
-        const Eigen::Vector3f towards_free = mean_out / n_out - mean_in / n_in;
-        for (std::size_t t = first; t < out.corners.size(); t += 3) {
-          const Eigen::Vector3f& a = out.points[static_cast<std::size_t>(out.corners[t])];
-          const Eigen::Vector3f& b = out.points[static_cast<std::size_t>(out.corners[t + 1])];
-          const Eigen::Vector3f& c = out.points[static_cast<std::size_t>(out.corners[t + 2])];
-          if ((b - a).cross(c - a).dot(towards_free) < 0)
-            std::swap(out.corners[t + 1], out.corners[t + 2]);
+          const Corner ac = corner(in[0], out_c[0]), ae = corner(in[0], out_c[1]);
+          const Corner be = corner(in[1], out_c[1]), bc = corner(in[1], out_c[0]);
+          triangle(ac, ae, be);
+          triangle(ac, be, bc);
         }
       }
     }
-    // The vertices in the order the (oriented) triangles first use them.
-    std::vector<int> renumbered(out.keys.size(), -1);
-    BlockTriangles ordered;
-    ordered.corners.reserve(out.corners.size());
-    for (const int c : out.corners) {
-      int& to = renumbered[static_cast<std::size_t>(c)];
-      if (to < 0) {
-        to = static_cast<int>(ordered.keys.size());
-        ordered.keys.push_back(out.keys[static_cast<std::size_t>(c)]);
-        ordered.points.push_back(out.points[static_cast<std::size_t>(c)]);
-        ordered.normals.push_back(out.normals[static_cast<std::size_t>(c)]);
-      }
-      ordered.corners.push_back(to);
-    }
-    out = std::move(ordered);
   });
 
   // Merged in block order: a vertex is numbered where its edge first appears (each block's

@@ -101,6 +101,13 @@ class TsdfVolume {
     return static_cast<std::uint64_t>(b.x()) | (static_cast<std::uint64_t>(b.y()) << 21) |
            (static_cast<std::uint64_t>(b.z()) << 42);
   }
+  // Voxel l of a block (0 <= l < kBlock per axis) as its index in the block, x fastest, and back.
+  static int local_index(const Eigen::Vector3i& l) {
+    return (l.z() * kBlock + l.y()) * kBlock + l.x();
+  }
+  static Eigen::Vector3i local_voxel(int i) {
+    return {i % kBlock, (i / kBlock) % kBlock, i / (kBlock * kBlock)};
+  }
   std::int32_t find_block(const Eigen::Vector3i& b) const;
   // Value and weight of voxel v, or weight 0 if never updated or outside the grid.
   void lookup(const Eigen::Vector3i& v, float* value, float* weight) const;
@@ -108,7 +115,6 @@ class TsdfVolume {
   Aabb bounds_;
   TsdfConfig config_;
   Eigen::Vector3i dims_;  // voxels along each axis
-  Eigen::Vector3i block_dims_;
   std::unordered_map<std::uint64_t, std::int32_t> block_of_;
   std::vector<Eigen::Vector3i> block_coord_;
   // Block b's kBlockVoxels values (x fastest), then its kBlockVoxels weights; in pages of
